@@ -89,6 +89,19 @@ def protocol(quick: bool) -> dict:
                 order_e_n=ORDER_E_N)
 
 
+def table2_scenes(pr: dict) -> list[Scene]:
+    """The Table 2 sweep of the speed target: smooth and rough e_t = 1 at every e_n, φ = 0.40 to
+    the paper's φ_max (Table 1) in steps of 0.01, N = 500; the dense points (the eq. 3.25 fit)
+    first, so that an interrupted sweep already has the fit."""
+    run = dict(equilibrate=pr["equilibrate"], produce=pr["produce"], n_blocks=pr["n_blocks"])
+    out = []
+    for (a, t) in TABLE2_FAMILIES:
+        top = math.floor(PAPER_T1[(a, t)] * 100 + 1e-6) / 100
+        out += [Scene(phi=p, e_n=a, e_t=t, n_particles=500, **run)
+                for p in pr["phi"] if p <= top + 1e-9]
+    return sorted(out, key=lambda s: -s.phi)
+
+
 def scenes_of(pr: dict) -> tuple[list[Scene], list[Scene]]:
     """The main sweep (N = 500, every family and φ) and the extra order-parameter points."""
     run = dict(equilibrate=pr["equilibrate"], produce=pr["produce"], n_blocks=pr["n_blocks"])
@@ -402,11 +415,16 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
     ap.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
     ap.add_argument("--analyse-only", action="store_true", help="no new runs: analyse the store")
+    ap.add_argument("--table2", action="store_true",
+                    help="only the Table 2 sweep of the speed target (smooth and rough e_t = 1, "
+                         "φ = 0.40 … paper φ_max)")
     ns = ap.parse_args(argv)
     out = ns.out
     out.mkdir(parents=True, exist_ok=True)
     pr = protocol(ns.quick)
     main_sc, extra = scenes_of(pr)
+    if ns.table2:
+        main_sc, extra = table2_scenes(pr), []
     store = Store(out / "store")
     t0 = time.perf_counter()
     workers = ns.workers or 0
