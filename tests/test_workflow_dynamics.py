@@ -1,0 +1,120 @@
+"""workflows/kumaran2009_dynamics.py: the plumbing on a tiny run (fast) and the physics checks that
+compare two independent routes (slow)."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _workflow():
+    spec = importlib.util.spec_from_file_location("kumaran2009_dynamics",
+                                                  ROOT / "workflows" / "kumaran2009_dynamics.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("kumaran2009_dynamics", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _tiny_protocol(wf) -> dict:
+    pr = wf.protocol(True)
+    pr.update(name="tiny", equilibrate=200.0, produce=200.0, min_span=2.0, d_frames=60,
+              vacf_windows=2, vacf_lag={"sheared": 0.05, "eq": 0.3}, n_blocks=4)
+    return pr
+
+
+def test_tiny_run_writes_every_output_and_resumes(tmp_path):
+    wf = _workflow()
+    pr = _tiny_protocol(wf)
+    pts = [wf.Point(0.45, 0.9, 1.0, n=108, frames=60, figs=("fig07",)),
+           wf.Point(0.30, 1.0, -1.0, n=108, shear_rate=0.0, kind="fine", figs=("fig13",))]
+    res = wf.run_workflow(tmp_path, pr, pts, progress=False)
+    assert set(res["analyses"]) == {p.name for p in pts}
+    for name in ("fig05_msd.png", "fig06_diffusion.png", "fig07_dxx_strain.png",
+                 "fig08_dxx_temperature.png", "fig10_fs_equilibrium.png", "fig11_fs_flow.png",
+                 "fig12_fs_gradient_vorticity.png", "fig13_vacf_elastic.png", "fig14_vacf.png",
+                 "diffusion.csv", "report.md", "checks.json", ".gitignore"):
+        assert (tmp_path / name).is_file(), name
+    a = res["analyses"][pts[0].name]
+    for k in ("xx", "yy", "zz"):
+        assert a["D"][k] > 0 and a["D_err"][k] > 0
+    assert "vacf" in res["analyses"][pts[1].name]
+    rows = (tmp_path / "diffusion.csv").read_text().splitlines()
+    assert len(rows) == 3 and "D_xx_err" in rows[0]
+    # resumable: nothing is rerun or re-analysed (same trajectory and cache files)
+    stamp = {p.name: (tmp_path / f"{p.name}.h5").stat().st_mtime for p in pts}
+    res2 = wf.run_workflow(tmp_path, pr, pts, progress=False)
+    assert res2["runtime"]["cpu_run"] < 1.0
+    assert {p.name: (tmp_path / f"{p.name}.h5").stat().st_mtime for p in pts} == stamp
+    assert res2["analyses"][pts[0].name]["D"] == a["D"]
+
+
+def test_enskog_and_speedy_formulas():
+    wf = _workflow()
+    # D_E = 3/(8 n χ) √(T/π): at φ → 0 n χ D_E → 3/8 √(1/π)
+    phi = 1e-6
+    n = 6 * phi / math.pi
+    assert wf.enskog_D(phi) * n * wf.chi_cs(phi) == pytest.approx(0.375 / math.sqrt(math.pi))
+    assert wf.chi_cs(0.45) == pytest.approx((1 - 0.225) / 0.55 ** 3)
+    # Speedy's fit tends to the Boltzmann value at low density and vanishes at n = 1.09
+    assert wf.speedy_D(phi) / wf.enskog_D(phi) == pytest.approx(1.0, rel=1e-5)
+    assert wf.speedy_D(1.09 * math.pi / 6) == pytest.approx(0.0, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------------- slow
+@pytest.fixture(scope="module")
+def physics_run(tmp_path_factory):
+    """Three points run once: the sheared rough fluid of figs 10–12 and the elastic equilibrium
+    fluid at φ = 0.2 and 0.45 (MSD and VACF runs), 10⁴ + 10⁴ collisions per particle."""
+    wf = _workflow()
+    out = tmp_path_factory.mktemp("dyn")
+    pr = wf.protocol(False)
+    pr.update(name="test", equilibrate=1e4, produce=1e4, vacf_windows=4)
+    pts = [wf.Point(0.57, 0.9, 1.0, frames=2000, figs=("fig11", "fig12")),
+           wf.Point(0.20, 1.0, -1.0, shear_rate=0.0, frames=1000, figs=("enskog",)),
+           wf.Point(0.45, 1.0, -1.0, shear_rate=0.0, frames=1000, figs=("enskog",)),
+           wf.Point(0.20, 1.0, -1.0, shear_rate=0.0, kind="fine", figs=("fig13",)),
+           wf.Point(0.45, 1.0, -1.0, shear_rate=0.0, kind="fine", figs=("fig13",))]
+    return wf.run_workflow(out, pr, pts, progress=False)
+
+
+@pytest.mark.slow
+def test_isf_slope_equals_msd_diffusion(physics_run):
+    """Seed 001 fig. 12: −d ln F_s/d(k²t) along y and z equals D_yy, D_zz from the MSD, for
+    k = 2πn/L, n = 1, 2, 3, within 3 combined standard errors."""
+    rows = physics_run["checks"]["isf_vs_msd"]
+    assert len(rows) == 6
+    bad = [r for r in rows if not r["ok"]]
+    assert not bad, bad
+
+
+@pytest.mark.slow
+def test_flow_direction_isf_is_advection(physics_run):
+    """Seed 001 fig. 11: |F_s(k_x, t)| is the advection factor |sinc(k_x γ̇ t L/2)| of the imposed
+    shear times a Gaussian envelope of the raw x-MSD (4σ up to 0.9 of the first zero), and its first
+    zero is at k_x γ̇ t = 2π/L_y for n = 1, 2, 3 — the collapse on k_x t."""
+    rows = physics_run["checks"]["advection"]
+    assert len(rows) == 3
+    bad = [r for r in rows if not r["ok"]]
+    assert not bad, bad
+
+
+@pytest.mark.slow
+def test_elastic_diffusion_against_enskog(physics_run):
+    """Elastic equilibrium, N = 500: D from the MSD against the Enskog D_E with the known
+    correlated-collision factor (Speedy's MD fit, 3σ + 5 %), and against Green–Kubo (3σ).  At
+    φ = 0.2 D exceeds D_E, at φ = 0.45 it falls below (Alder, Gass & Wainwright 1970)."""
+    rows = {round(r["phi"], 2): r for r in physics_run["checks"]["enskog"]}
+    assert set(rows) == {0.2, 0.45}
+    for r in rows.values():
+        assert r["ok_speedy"], r
+        assert r["ok_gk"], r
+    assert rows[0.2]["D_over_DE"] - 3 * rows[0.2]["D_over_DE_err"] > 1.0
+    assert rows[0.45]["D_over_DE"] + 3 * rows[0.45]["D_over_DE_err"] < 1.0
