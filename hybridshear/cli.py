@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "hybridshear.analysis.command",
     "hybridshear.sweep.command",
     "hybridshear.sweep.plan_command",
+    "hybridshear.sweep.run_command",
     "hybridshear.bench",
 )
 

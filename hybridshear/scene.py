@@ -19,6 +19,15 @@ from typing import Any, ClassVar
 
 #: random close packing; the hard upper bound on φ for any scene
 PHI_RCP = 0.64
+#: smallest φ of an event-driven run: the cell crossings per collision grow as φ^(-2/3)
+#: (measured, N = 108, e_n = 0.9: 185 at φ = 1e-3, 840 at 1e-4, 1.7e4 at 1e-6; 0.2 CPU s per
+#: collision at 1e-8), while χ − 1 = 2.5 φ is already below any run's noise: the dilute limit is
+#: the Boltzmann/Enskog one of ``dsmc`` and ``theory``
+PHI_MIN_EDMD = 1e-4
+#: smallest moment of inertia: Δω = k × J/(2I) carries the rounding of J's normal part, a
+#: relative energy error ~ε/√I per rough collision (measured: 6e-14 at I = 1e-6, 6e-7 at 1e-20;
+#: at 1e-100 T_rot is wrong by 1e68, at 1e-300 it overflows)
+INERTIA_MIN = 1e-6
 
 
 class SceneError(ValueError):
@@ -116,13 +125,15 @@ class Scene:
     Parameters
     ----------
     phi : float
-        Packing fraction φ = (π/6) n d³, 0 < φ < 0.64.
+        Packing fraction φ = (π/6) n d³, 0 < φ < 0.64; event-driven runs need φ ≥ 1e-4
+        (``PHI_MIN_EDMD``).
     e_n : float
         Normal coefficient of restitution, 0 < e_n ≤ 1 (seed 001 eq. 2.1).
     e_t : float
         Tangential coefficient of restitution, −1 ≤ e_t ≤ 1; −1 is smooth spheres (eq. 2.2).
     inertia : float
-        Moment of inertia in units of m d², 0 < I ≤ 0.25 (0.1 for a uniform sphere).
+        Moment of inertia in units of m d², 1e-6 ≤ I ≤ 0.25 (0.1 for a uniform sphere; seed 001:
+        0 < I ≤ 0.25, the lower bound is numerical, see ``INERTIA_MIN``).
     n_particles : int
         Number of particles; event-driven runs start from FCC and need N = 4k³ ≥ 32.
     shear_rate : float
@@ -150,7 +161,7 @@ class Scene:
                         help="normal coefficient of restitution")
     e_t: float = _param(-1.0, kind=float, lo=-1.0, hi=1.0,
                         help="tangential coefficient of restitution (-1 = smooth)")
-    inertia: float = _param(0.1, kind=float, lo=0.0, hi=0.25, lo_open=True,
+    inertia: float = _param(0.1, kind=float, lo=INERTIA_MIN, hi=0.25,
                             help="moment of inertia in m d^2")
     n_particles: int = _param(500, kind=int, lo=32, help="number of particles (4k^3 for FCC)")
     shear_rate: float = _param(1.0, kind=float, lo=0.0, hi=1e6,
@@ -175,6 +186,10 @@ class Scene:
 
     def _check(self) -> None:
         """Checks between fields; subclasses for other methods override this."""
+        if self.method == "edmd" and self.phi < PHI_MIN_EDMD:
+            raise SceneError(f"phi={self.phi!r} is invalid: allowed a number with {PHI_MIN_EDMD} "
+                             f"<= phi < {PHI_RCP} for event-driven runs (cost per collision grows "
+                             "as phi^(-2/3); the dilute limit is method dsmc or theory)")
         n = self.n_particles
         k = round((n / 4) ** (1 / 3))
         if 4 * k ** 3 != n:

@@ -429,16 +429,23 @@ def plan(phi: float, e_n: float, observable: str, tolerance: float, e_t: float =
         settings, cpu_s, error_stat, error_sys, error_bound, reason), ``alternatives`` and
         ``notes``.
     """
+    import dataclasses
+
     from hybridshear.cli import InputError
-    from hybridshear.scene import Scene
-    Scene(phi=phi, e_n=e_n, e_t=e_t)  # range checks (SceneError)
+    from hybridshear.scene import PHI_MIN_EDMD, Scene, SceneError, coerce
+    fields = {f.name: f for f in dataclasses.fields(Scene)}
+    for name, value in (("phi", phi), ("e_n", e_n), ("e_t", e_t)):
+        coerce(fields[name], value)  # range checks (SceneError)
     if observable not in OBSERVABLES:
         raise InputError(f"observable={observable!r} is invalid: allowed {', '.join(OBSERVABLES)}")
     if not (isinstance(tolerance, (int, float)) and 0.0 < tolerance < 1.0):
         raise InputError(f"tolerance={tolerance!r} is invalid: allowed 0 < tolerance < 1")
     model = model or load_model()
     smooth = e_t == -1.0
-    opts = [plan_edmd(model, phi, e_n, observable, tolerance)]
+    if phi < PHI_MIN_EDMD and observable == "D":
+        raise SceneError(f"phi={phi!r} is invalid: allowed {PHI_MIN_EDMD} <= phi < 0.64 for "
+                         "observable D (EDMD only)")
+    opts = [plan_edmd(model, phi, e_n, observable, tolerance)] if phi >= PHI_MIN_EDMD else []
     if observable != "D":
         opts.append(plan_lammps(model, phi, e_n, observable, tolerance))
         if smooth:
@@ -451,6 +458,8 @@ def plan(phi: float, e_n: float, observable: str, tolerance: float, e_t: float =
     lo, hi = min(model["phi_data"]), max(model["phi_data"])
     if not lo <= phi <= hi:
         notes.append(f"φ={phi:g} outside the data ({lo:g}–{hi:g}): coefficients held at the edge")
+    if phi < PHI_MIN_EDMD:
+        notes.append(f"φ={phi:g} < {PHI_MIN_EDMD:g}: no EDMD (cost per collision ∝ φ^(-2/3))")
     if abs(e_n - model["e_n_data"]) > 0.1:
         notes.append(f"e_n={e_n:g}: noise and cost were measured at e_n={model['e_n_data']:g}")
     if smooth:
