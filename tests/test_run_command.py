@@ -72,8 +72,9 @@ def test_auto_rough_spheres_tiny_edmd_run(tmp_path, capsys):
     doc = _doc(js)
     p = doc["diagnostics"]["plan"]
     assert doc["method"] == "edmd" == p["run_method"]  # DSMC and theory are smooth only
-    assert p["overrides"] == {"n_particles": "108", "equilibrate": "10", "produce": "20",
-                              "n_blocks": "4"}
+    assert p["overrides"] == {"n_particles": 108, "equilibrate": 10.0, "produce": 20.0,
+                              "n_blocks": 4}
+    assert p["settings_used"]["n_particles"] == 108
     assert p["ignored_flags"] == ["stiffness"] and any("ignored --stiffness" in e for e in err)
     sc = doc["scene"]
     assert (sc["n_particles"], sc["e_t"], sc["produce"]) == (108, 0.5, 20.0)

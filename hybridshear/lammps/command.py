@@ -41,6 +41,26 @@ def _stiffnesses(text: str) -> list[float]:
     return sorted(set(ks))
 
 
+def _check_outputs(ns, files: tuple[str, ...], folders: tuple[str, ...] = ()) -> None:
+    """Refuse output paths that cannot be written before running, not after."""
+    import os
+    for flag in files + folders:
+        path = getattr(ns, flag, None)
+        if not path:
+            continue
+        target = Path(path).resolve()
+        if flag in folders and target.exists() and not target.is_dir():
+            raise _input_error(f"--{flag} {path}: is a file; allowed a directory")
+        if flag in files and target.is_dir():
+            raise _input_error(f"--{flag} {path}: is a directory; allowed a file path")
+        folder = target if flag in folders else target.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent  # missing folders are created
+        if not (folder.is_dir() and os.access(folder, os.W_OK)):
+            raise _input_error(f"--{flag} {path}: cannot be written in {folder}; allowed a path "
+                               "in a writable folder")
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mpi", metavar="RANKS", default=None,
                    help="run under the mpich wheel's mpiexec with this many ranks "
@@ -66,6 +86,7 @@ def cmd_lammps(ns) -> int:
     if ns.restart and not Path(ns.restart).is_file():
         raise _input_error(f"--restart={ns.restart!r} is invalid: allowed an existing LAMMPS "
                            "restart file (usf.restart in a --workdir)")
+    _check_outputs(ns, ("json", "dump"), ("workdir",))
     doc = run_scene(scene, mpi=ranks, workdir=ns.workdir, dump=ns.dump,
                     dump_strain=ns.dump_strain, progress=not ns.no_progress,
                     restart_in=ns.restart)
@@ -112,6 +133,7 @@ def cmd_ladder(ns) -> int:
         raise _input_error(f"--fit-points={ns.fit_points} is invalid: allowed an integer >= 1")
     if ns.reference and ns.edmd:
         raise _input_error("--reference and --edmd are exclusive: give one hard-sphere reference")
+    _check_outputs(ns, ("json",), ("out",))
     outdir = Path(ns.out)
     ref = None
     if ns.reference:

@@ -79,8 +79,11 @@ def _tensor(v6: np.ndarray) -> list[list[float]]:
 
 
 def _read_columns(path: Path) -> np.ndarray:
+    import warnings
     try:
-        a = np.loadtxt(path, comments="#", ndmin=2)
+        with warnings.catch_warnings():  # an empty file is reported below, not as a warning
+            warnings.filterwarnings("ignore", message=".*input contained no data")
+            a = np.loadtxt(path, comments="#", ndmin=2)
     except (OSError, ValueError) as exc:
         raise LammpsRunError(f"cannot read {path.name} ({exc})") from None
     if a.size == 0:

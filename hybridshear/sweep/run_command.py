@@ -224,7 +224,7 @@ def execute(method: str, scene, progress: bool, started: float) -> dict[str, Any
                                 scene["shear_rate"], started)
     if method == "edmd":
         from hybridshear.edmd.simulation import Simulation
-        return Simulation(scene).run(progress=progress)
+        return Simulation(scene).run(progress=None if progress else False)  # None: on a tty
     if method == "dsmc":
         from hybridshear.dsmc.simulation import DSMCSimulation
         return DSMCSimulation(scene).run(progress=progress).result()
@@ -310,6 +310,9 @@ def main(ns: argparse.Namespace) -> int:
     fields.update(overrides)
     scene = build_scene(method, ns.phi, ns.e_n, ns.e_t, fields)
     scene_dict = scene if isinstance(scene, dict) else scene.to_dict()
+    # as the scene holds them (validated and converted)
+    fields = {k: scene_dict.get(k, v) for k, v in fields.items()}
+    overrides = {k: scene_dict.get(k, v) for k, v in overrides.items()}
 
     c = opt
     if c["cpu_s"] > ns.max_cpu and not overrides and not ns.dry_run:
