@@ -5,11 +5,17 @@ from __future__ import annotations
 import json
 import math
 
+import dataclasses
+import os
+
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from hybridshear.cli import main
 from hybridshear.io.result import validate_result
 from hybridshear.sweep.plan import plan
+from hybridshear.sweep.run_command import run_fields
 from hybridshear.theory.usf import usf_steady
 
 
@@ -172,3 +178,39 @@ def test_below_the_edmd_range_auto_goes_to_the_dilute_methods(capsys):
                       capsys)
     assert rc == 2 and "phi" in err[-1] and "0.0001" in err[-1]
     assert math.isfinite(plan(1e-6, 0.9, "T", 0.1)["choice"]["cpu_s"])
+
+
+FUZZ = settings(max_examples=int(os.environ.get("HYBRIDSHEAR_FUZZ_EXAMPLES", 25)), deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+_text = st.text(st.characters(blacklist_categories=("Cs", "Cc")), max_size=10)
+
+
+def _invalid(f: dataclasses.Field) -> st.SearchStrategy[str]:
+    m = f.metadata
+    if m.get("choices"):
+        return _text.filter(lambda s: s not in m["choices"])
+    opts = [st.sampled_from(["nan", "inf", "-inf", "", "x", "1,2"])]
+    if m.get("lo") is not None:
+        opts.append(st.floats(-1e300, m["lo"], exclude_max=not m["lo_open"]).map(repr)
+                    if m["kind"] is float else
+                    st.integers(max_value=m["lo"] - 1 + int(m["lo_open"])).map(str))
+    if m.get("hi") is not None:
+        opts.append(st.floats(m["hi"], 1e300, exclude_min=not m["hi_open"]).map(repr)
+                    if m["kind"] is float else
+                    st.integers(min_value=m["hi"] + 1 - int(m["hi_open"])).map(str))
+    return st.one_of(*opts)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_bad_run_flag_exit_2_one_line(data, capsys):
+    """Any run flag with a bad value is refused, whichever method the planner picks."""
+    fields = run_fields()
+    name = data.draw(st.sampled_from(sorted(fields)))
+    value = data.draw(_invalid(fields[name]))
+    method = data.draw(st.sampled_from(["auto", "edmd", "dsmc", "lammps", "theory"]))
+    rc, out, err = call(["run", f"--method={method}", "--phi=0.3", "--e-n=0.9",
+                         "--observable=T", "--tolerance=0.1", "--dry-run",
+                         f"--{name.replace('_', '-')}={value}"], capsys)
+    assert rc == 2 and len(err) == 1 and "Traceback" not in err[0], err
+    assert name in err[0] or name.replace("_", "-") in err[0], err

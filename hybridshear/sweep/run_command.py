@@ -287,6 +287,10 @@ def main(ns: argparse.Namespace) -> int:
     except (ValueError, UnicodeDecodeError):
         raise _input_error(f"--model={ns.model!r} is invalid: not a JSON model") from None
     user = _user_flags(ns)
+    from hybridshear.scene import coerce
+    from hybridshear.theory.command import TheoryScene
+    for k, v in user.items():  # every flag given is range-checked, used or not
+        coerce(TheoryScene.field("closure") if k == "closure" else run_fields()[k], v)
     if ns.method == "edmd":
         Scene(phi=ns.phi, e_n=ns.e_n, e_t=ns.e_t)  # the EDMD range (φ ≥ PHI_MIN_EDMD) first
     res = plan(ns.phi, ns.e_n, ns.observable, ns.tolerance, e_t=ns.e_t, model=model)
