@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hybridshear.scene import Scene, SceneError, allowed_range
+from hybridshear.scene import Scene, SceneError, allowed_range, coerce
 from hybridshear.sweep.plan import OBSERVABLES, load_model, plan
 from hybridshear.sweep.plan_command import _float
 
@@ -156,7 +156,6 @@ def _pick(res: dict, method: str) -> dict | None:
 # ------------------------------------------------------------------------------ theory --
 def theory_inputs(phi: float, e_n: float, e_t: float, closure: str, shear_rate: Any):
     """The validated inputs of the steady-USF theory: (TheoryScene, shear rate)."""
-    from hybridshear.scene import coerce
     from hybridshear.theory.command import TheoryScene
     if e_t != -1.0:
         raise SceneError(f"e_t={e_t!r} is invalid: the theory is for smooth spheres, allowed "
@@ -287,7 +286,6 @@ def main(ns: argparse.Namespace) -> int:
     except (ValueError, UnicodeDecodeError):
         raise _input_error(f"--model={ns.model!r} is invalid: not a JSON model") from None
     user = _user_flags(ns)
-    from hybridshear.scene import coerce
     from hybridshear.theory.command import TheoryScene
     for k, v in user.items():  # every flag given is range-checked, used or not
         coerce(TheoryScene.field("closure") if k == "closure" else run_fields()[k], v)
