@@ -83,6 +83,8 @@ PAPER_K = {"fig10_phi0.45": 0.752652, "fig10_phi0.50": 0.779555, "phi0.57": 0.81
            "phi0.55": 0.80477, "phi0.50": 0.77955}
 #: the VACF windows (default): each window's VACF is one block of the average
 VACF_WINDOWS = 4
+#: the order of the φ passes of the sweeps
+PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
 #: blocks of the MSD / F_s errors
 N_BLOCKS = 5
 
@@ -160,8 +162,12 @@ def points_of(pr: dict[str, Any]) -> list[Point]:
     # figs 6–8: the φ sweeps; fig 8's e_n = 1 points are elastic smooth spheres at equilibrium
     for phi in pr["elastic_phi"]:
         add(Point(phi, 1.0, -1.0, shear_rate=0.0, frames=fd, figs=("fig08", "enskog")))
-    for (a, t) in D_FAMILIES:
-        for phi in pr["phi"]:
+    # the sweeps in passes over φ (every family at the first φ, then the next ...), so that an
+    # interrupted run already covers every family
+    order = sorted(pr["phi"], key=lambda f: (PHI_PRIORITY.index(f) if f in PHI_PRIORITY
+                                             else len(PHI_PRIORITY), f))
+    for phi in order:
+        for (a, t) in D_FAMILIES:
             if phi <= PAPER_PHI_MAX[(a, t)] + 1e-9:
                 figs = ("fig06", "fig07", "fig08") if t == -1.0 and a in (0.95, 0.6) \
                     else ("fig07", "fig08")
@@ -175,21 +181,43 @@ def _scene(p: Point, pr: dict[str, Any], **run) -> Scene:
                  seed=pr["seed"], **run)
 
 
+class _FrameCapReached(Exception):
+    """Raised by :class:`_CappedSimulation` once it has written ``frame_cap`` frames."""
+
+
+def _capped_simulation_class():
+    from hybridshear.edmd.simulation import Simulation
+
+    class CappedSimulation(Simulation):
+        """EDMD run that stops (by :class:`_FrameCapReached`) after ``frame_cap`` frames."""
+
+        frame_cap: int | None = None
+
+        def _write_frame(self, writer) -> None:
+            super()._write_frame(writer)
+            if self.frame_cap is not None and self.frames_written >= self.frame_cap:
+                raise _FrameCapReached
+
+    return CappedSimulation
+
+
+def _CappedSimulation(*args, **kwargs):
+    return _capped_simulation_class()(*args, **kwargs)
+
+
 def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -> dict:
     """Equilibrate, then write the production trajectory ``NAME.h5`` and ``NAME.json``.
 
     Skips the point when both files exist (resumable); the trajectory is written under a
     temporary name and renamed once complete.
     """
-    from hybridshear.edmd.simulation import Simulation
-
     h5, js = out / f"{p.name}.h5", out / f"{p.name}.json"
     if js.exists() and (h5.exists() or read_result(js)["status"] != "ok"):
         return read_result(js)
     c0 = cpu_seconds()
     eq_len = pr["equilibrate"]
     tail = max(2.0, 0.05 * eq_len)  # the last 5 %: collision rate and T for the frame spacing
-    sim = Simulation(_scene(p, pr, equilibrate=eq_len - tail, produce=tail, n_blocks=2))
+    sim = _CappedSimulation(_scene(p, pr, equilibrate=eq_len - tail, produce=tail, n_blocks=2))
     eq = sim.run(progress=progress)
     if eq["status"] != "ok":
         eq["diagnostics"]["stage"] = "equilibration"
@@ -206,11 +234,22 @@ def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -
         frames = pr["vacf_windows"] * int(math.ceil(2 * lag / frame_dt))
         produce = (frames + 0.5) * frame_dt * rate
     snap = sim.snapshot()
-    prod = Simulation(_scene(p, pr, equilibrate=0.0, produce=produce, n_blocks=pr["n_blocks"]),
+    prod = _CappedSimulation(_scene(p, pr, equilibrate=0.0, produce=produce, n_blocks=pr["n_blocks"]),
                       positions=snap["position"], velocities=snap["velocity"],
                       omega=snap["omega"], le_offset=snap["le_offset"])
     tmp = h5.with_suffix(".h5.part")
-    doc = prod.run(h5md=tmp, frame_every=frame_dt * (p.shear_rate or 1.0), progress=progress)
+    # a production whose collision rate fell below the equilibration's would write frames past
+    # the plan: stop at twice the planned frames and keep the blocks closed by then
+    prod.frame_cap = 2 * (p.frames if p.kind == "D" else frames) + 1
+    try:
+        doc = prod.run(h5md=tmp, frame_every=frame_dt * (p.shear_rate or 1.0), progress=progress)
+    except _FrameCapReached:
+        doc = prod.result()
+        if len(prod.blocks) >= 2 and prod.status == "ok":
+            doc["status"], doc["reason"] = "ok", None
+        doc["diagnostics"]["note"] = (f"production stopped at {prod.frames_written} frames after "
+                                      f"{len(prod.blocks)} of {prod.scene.n_blocks} blocks (the "
+                                      "collision rate fell below the equilibration estimate)")
     doc["diagnostics"]["equilibration"] = {
         "collisions_per_particle": eq_len, "collision_rate_end": rate,
         "T_end": eq["observables"]["T"], "Q6_end": eq["observables"].get("Q6"),
@@ -395,9 +434,12 @@ def check_advection(a: dict, n_sigma: float = 4.0) -> list[dict]:
         pred = np.abs(np.sinc(q / math.pi)) * np.exp(-0.5 * k * k * raw)
         sel = (q > 0) & (q < 0.9 * math.pi)
         dev = np.abs(F[sel] - pred[sel]) / np.maximum(e[sel], 1e-12)
-        # first local minimum of the measured |F_s| in k_x γ̇ t
+        # first local minimum of the measured |F_s| in k_x γ̇ t, once it has dropped below 1/2
         x = k * g * t
-        first = int(np.argmax((F[1:-1] < F[:-2]) & (F[1:-1] <= F[2:]))) + 1
+        start = int(np.argmax(F < 0.5))
+        m = (F[1:-1] < F[:-2]) & (F[1:-1] <= F[2:])
+        m[: max(0, start - 1)] = False
+        first = int(np.argmax(m)) + 1
         dx = x[1] - x[0]
         rows.append({"k": name, "kx": k, "max_dev_sigma": float(dev.max()),
                      "max_abs_dev": float(np.abs(F[sel] - pred[sel]).max()),
@@ -641,8 +683,8 @@ def make_figures(A: dict[str, dict], out: Path) -> list[str]:
         err = np.array(a["vacf"]["iso_err"])
         ok = psi > 2 * err
         axs[1].loglog(t[1:][ok[1:]], psi[1:][ok[1:]], mk, ms=2.5, color=col, label=f"φ={phi:g}")
-    tt = np.array([0.05, 0.5])
-    axs[1].loglog(tt, 1e-4 * (tt / 0.5) ** -4.5, "k--", label="t^(−9/2)")
+    tt = np.array([0.1, 0.5])
+    axs[1].loglog(tt, 0.03 * (tt / 0.2) ** -4.5, "k--", label="t^(−9/2)")
     axs[0].axvline(1.0, color="0.6", lw=0.6)
     axs[0].set_xlim(0, 1.5)
     axs[0].set_xlabel("t γ̇")
@@ -823,6 +865,32 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
               f"(paper: 10–15 %).",
               f"* D_xx/γ̇d² from {min(dxx):.4f} to {max(dxx):.4f} (paper: 0.05–0.15)." if dxx
               else ""]
+    # the e_n and roughness trends of figs 7-8 at the φ every family has
+    fam = {ft: {a["point"]["phi"]: a for a in _family(A, *ft)} for ft in D_FAMILIES}
+    common = sorted(set.intersection(*[set(v) for v in fam.values()])) if fam else []
+    if common:
+        L += ["", "Trends at the φ common to all six families (D_xx/γ̇d², then D_xx/(d√T_t)):", "",
+              "| φ | smooth 0.95 | smooth 0.8 | smooth 0.6 | rough 0.95 | rough 0.8 | rough 0.6 |",
+              "|---|---|---|---|---|---|---|"]
+        for phi in common:
+            vals = [fam[ft][phi] for ft in D_FAMILIES]
+            L.append(f"| {phi:g} | " + " | ".join(
+                f"{_fmt(a['D']['xx'], a['D_err']['xx'], 3)} / {a['D']['xx'] / math.sqrt(a['T']):.3g}"
+                for a in vals) + " |")
+        n_rs = sum(fam[(e, 1.0)][phi]["D"]["xx"] < fam[(e, -1.0)][phi]["D"]["xx"]
+                   for phi in common for e in (0.95, 0.8, 0.6))
+        n_nm = sum(fam[(0.8, t)][phi]["D"]["xx"] < min(fam[(0.95, t)][phi]["D"]["xx"],
+                                                      fam[(0.6, t)][phi]["D"]["xx"])
+                   for phi in common for t in (-1.0, 1.0))
+        n_sq = sum(fam[(0.95, t)][phi]["D"]["xx"] / math.sqrt(fam[(0.95, t)][phi]["T"])
+                   < fam[(0.8, t)][phi]["D"]["xx"] / math.sqrt(fam[(0.8, t)][phi]["T"])
+                   < fam[(0.6, t)][phi]["D"]["xx"] / math.sqrt(fam[(0.6, t)][phi]["T"])
+                   for phi in common for t in (-1.0, 1.0))
+        L += ["", f"* rough D_xx below smooth at {n_rs} of {3 * len(common)} (φ, e_n) pairs.",
+              f"* D_xx/γ̇ non-monotonic in e_n (e_n = 0.8 the lowest) at {n_nm} of "
+              f"{2 * len(common)} (φ, roughness) pairs.",
+              f"* D_xx/√T_t increasing as e_n decreases (0.95 < 0.8 < 0.6) at {n_sq} of "
+              f"{2 * len(common)} pairs."]
     # figs 10-12
     L += ["", "## Figs 10–12 — self intermediate scattering function", ""]
     a45, a50, a57 = get(0.45, 1.0, 1.0, shear=0.0), get(0.50, 1.0, 1.0, shear=0.0), get(0.57, 0.9, 1.0)
