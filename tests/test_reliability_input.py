@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from hybridshear.cli import main
 from hybridshear.dsmc.scene import DSMCScene
+from hybridshear.edmd.scene import EDMDScene
 from hybridshear.lammps.scene import LammpsScene
 from hybridshear.scene import Scene, SceneError
 from hybridshear.theory.command import TheoryScene
@@ -396,13 +397,13 @@ def test_truncated_or_foreign_h5md_refused(small_h5md, tmp_path, data, capsys):
     st.sampled_from(['phi = nan', 'phi = inf', 'phi = "0.5x"', 'phi = [0.5]', 'phi = {a = 1}',
                      'phi = 1979-05-27', 'phi = true', 'n_particles = 1e400',
                      'n_particles = 99999999999999999999999', 'e_n = -0.0', 'seed = -1',
-                     '[scene]\nphi = 0.7', '[scene]\nwhat = 1', 'drive = "antidrag"',
+                     '[scene]\nphi = 0.7', '[scene]\nwhat = 1', 'drive = "bgk"',
                      'phi = 0.5\nphi = 0.4', '\x00', 'method = "dsmc"\nn_particles = 400'])))
 def test_bad_toml_refused_naming_file(tmp_path, text, capsys):
     p = tmp_path / "scene.toml"
     p.write_bytes(text.encode())
     try:
-        Scene.from_toml(p)
+        EDMDScene.from_toml(p)  # the scene class of ``hybridshear edmd``
     except SceneError:
         pass
     else:

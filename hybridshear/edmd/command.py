@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from hybridshear.edmd.scene import EDMDScene
 from hybridshear.io.result import write_result
 from hybridshear.scene import Scene, SceneError
 
@@ -18,7 +19,11 @@ _SUMMARY = (("T", "T_t/(γ̇d)²"), ("T_rot", "T_r/(γ̇d)²"), ("collision_rate
             ("shear_stress", "−P_xy"), ("dissipation", "dissipation D"),
             ("shear_work", "shear work −P_xy γ̇"), ("energy_balance", "−P_xy γ̇ − D"),
             ("compressibility", "Z = p/(nT)"), ("Q6", "Q6"), ("q6", "q6"),
-            ("shear_rate_fit", "du_x/dy fit"))
+            ("shear_rate_fit", "du_x/dy fit"),
+            # the anti-drag (driven USF) run of seed 000: window means
+            ("eta_star", "η* (ν0 without χ)"), ("eta_star_kinetic", "η*_k"),
+            ("eta_star_collisional", "η*_c"), ("a_star", "a* in the window"),
+            ("zeta_star", "ζ* = ζ/ν0"))
 
 
 def summary(doc: dict[str, Any]) -> str:
@@ -27,6 +32,9 @@ def summary(doc: dict[str, Any]) -> str:
     sc = doc["scene"]
     lines = [f"edmd  phi={sc['phi']}  e_n={sc['e_n']}  e_t={sc['e_t']}  N={sc['n_particles']}  "
              f"shear_rate={sc['shear_rate']}  status={doc['status']}"]
+    if sc.get("drive", "none") != "none":
+        every = sc.get("drive_interval", EDMDScene.__dataclass_fields__["drive_interval"].default)
+        lines[0] += f"  drive={sc['drive']} (every {every:g} collisions/particle)"
     if doc.get("reason"):
         lines.append(f"  reason: {doc['reason']}")
     for key, label in _SUMMARY:
@@ -56,7 +64,7 @@ def _positive(name: str):
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    Scene.add_arguments(p)
+    EDMDScene.add_arguments(p)
     p.add_argument("--json", metavar="PATH", help="write the result document here")
     p.add_argument("--h5md", metavar="PATH", help="write an H5MD trajectory here")
     p.add_argument("--frame-every", type=_positive("frame_every"), metavar="STRAIN",
@@ -78,6 +86,9 @@ def run_from_args(ns: argparse.Namespace) -> dict[str, Any]:
     if ns.h5md and not ns.frame_every:
         raise SceneError("frame_every is invalid: allowed a positive strain interval with --h5md")
     if ns.resume:
+        if getattr(ns, "drive", None) not in (None, "none"):
+            raise SceneError(f"drive={ns.drive!r} is invalid with --resume: allowed only a "
+                             "fresh driven run (driven runs write no checkpoints)")
         header, _ = load_checkpoint(ns.resume, "edmd")
         if not isinstance(header.get("scene"), dict):
             raise SceneError(f"checkpoint {ns.resume}: its header has no scene")
@@ -94,10 +105,10 @@ def run_from_args(ns: argparse.Namespace) -> dict[str, Any]:
         sim = Simulation.from_checkpoint(ns.resume, Scene(**base))
         checkpoint = ns.checkpoint or ns.resume
     elif ns.start_h5md:
-        sim = Simulation.from_h5md(Scene.from_args(ns), ns.start_h5md, ns.start_frame)
+        sim = Simulation.from_h5md(EDMDScene.from_args(ns), ns.start_h5md, ns.start_frame)
         checkpoint = ns.checkpoint
     else:
-        sim = Simulation(Scene.from_args(ns))
+        sim = Simulation(EDMDScene.from_args(ns))
         checkpoint = ns.checkpoint
     doc = sim.run(checkpoint=checkpoint, checkpoint_every=ns.checkpoint_every, h5md=ns.h5md,
                   frame_every=ns.frame_every, progress=False if ns.quiet else None)

@@ -776,3 +776,73 @@ def min_distance(t, pos, vel, tp, cc, head, nxt, fp, ip, clk):
                                 bj = j
                         j = nxt[j]
     return best, bi, bj
+
+
+# ----------------------------------------------------------------------- anti-drag drive --
+@njit(cache=True)
+def rescale_peculiar(t, gain, factor, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
+    """Bring every particle to time t and rescale all peculiar velocities V = v − γ̇ y x̂ (y of the
+    primary box, where the stored position lives) by one common factor, after removing their mean
+    (zero up to rounding, which the repeated rescaling would otherwise amplify).
+
+    ``gain > 0``: the factor restores the peculiar kinetic energy K plus ``gain`` (the anti-drag
+    drive: ``gain`` is the energy lost to inelasticity since the last rescaling; seed 000,
+    F = (ζ/2) m V); otherwise ``factor`` is used as given.  Returns the energy added, K' − K.
+    The caller must re-predict every event.
+    """
+    n = pos.shape[0]
+    gamma = fp[GAMMA]
+    for i in range(n):
+        advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    k0 = 0.0
+    for i in range(n):
+        cx = vel[i, 0] - gamma * pos[i, 1]
+        mx += cx
+        my += vel[i, 1]
+        mz += vel[i, 2]
+        k0 += cx * cx + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]
+    k0 *= 0.5
+    mx /= n
+    my /= n
+    mz /= n
+    k1 = k0 - 0.5 * n * (mx * mx + my * my + mz * mz)
+    s = math.sqrt((k1 + gain) / k1) if gain > 0.0 else factor
+    k2 = 0.0
+    for i in range(n):
+        cx = s * (vel[i, 0] - gamma * pos[i, 1] - mx)
+        cy = s * (vel[i, 1] - my)
+        cz = s * (vel[i, 2] - mz)
+        vel[i, 0] = gamma * pos[i, 1] + cx
+        vel[i, 1] = cy
+        vel[i, 2] = cz
+        k2 += cx * cx + cy * cy + cz * cz
+    return 0.5 * k2 - k0
+
+
+@njit(cache=True)
+def run_driven(n_intervals, interval_coll, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, cc,
+               img, head, nxt, prv, ev_t, ev_kind, ev_j, ev_jc, ev_img, heap, hpos, acc, prof, cnt,
+               diag, fp, ip, clk, drv):
+    """``n_intervals`` anti-drag intervals: ``interval_coll`` collisions, then the rescaling that
+    gives back exactly the energy dissipated in them (``acc[A_DE]`` grows during measurement),
+    then a full re-prediction.  ``drv`` accumulates [rescalings, energy injected, energy lost].
+    Returns the status code."""
+    for _ in range(n_intervals):
+        lost0 = acc[A_DE]
+        code = run_events(cnt[C_COLL] + interval_coll, INF, pos, vel, omg, tp, tacc, nonaff, tlast,
+                          rapid, count, cc, img, head, nxt, prv, ev_t, ev_kind, ev_j, ev_jc, ev_img,
+                          heap, hpos, acc, prof, cnt, diag, fp, ip, clk)
+        if code != 0:
+            return code
+        lost = acc[A_DE] - lost0
+        drv[0] += 1.0
+        drv[1] += rescale_peculiar(clk[T_NOW], lost, 1.0, pos, vel, omg, tp, tacc, nonaff, acc,
+                                   prof, fp, ip)
+        drv[2] += lost
+        predict_all(clk[T_NOW], pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
+                    count, fp, ip, clk)
+        heap_build(heap, hpos, ev_t)
+    return 0

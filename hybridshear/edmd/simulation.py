@@ -181,6 +181,16 @@ class Simulation:
         self.reason: str | None = None
         self.started = time.time()
 
+    @property
+    def driven(self) -> bool:
+        """True when the scene has the anti-drag drive (:class:`~hybridshear.edmd.scene.EDMDScene`)."""
+        return getattr(self.scene, "drive", "none") != "none"
+
+    def _run_driven(self, progress: bool | None) -> dict[str, Any]:
+        from hybridshear.edmd.drive import DrivenRun
+        self.drive_run = DrivenRun(self)
+        return self.drive_run.run(progress)
+
     # -------------------------------------------------------------------- low level --
     def _predict_all(self) -> None:
         s = self.s
@@ -342,6 +352,11 @@ class Simulation:
             Stop (as an interruption would) once this many collisions are done, after writing
             the checkpoint; :meth:`from_checkpoint` continues the run.
         """
+        if self.driven:
+            if checkpoint is not None or h5md is not None or stop_after is not None:
+                raise SceneError(f"drive={self.scene.drive} is invalid with checkpoints, H5MD "
+                                 "frames or stop_after: allowed only a plain driven run")
+            return self._run_driven(progress)
         n = self.scene.n_particles
         every = None
         if checkpoint is not None:

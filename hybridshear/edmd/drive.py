@@ -1,0 +1,281 @@
+"""The driven uniform shear flow of seed 000 by event-driven MD: the anti-drag run and its η*.
+
+:class:`DrivenRun` runs a :class:`~hybridshear.edmd.simulation.Simulation` whose scene has
+``drive = "antidrag"`` (:class:`~hybridshear.edmd.scene.EDMDScene`, whose docstring gives the
+protocol) and turns its time series into the long-time shear viscosity.
+
+Reduced units are those of :mod:`hybridshear.theory` and of the DSMC
+(:mod:`hybridshear.dsmc.simulation`): ν0 = (16/5)√π n d² √T (no χ), a* = γ̇/ν0,
+η* = −ν0 P_xy/(γ̇ n T) = η/η0 with its kinetic and collisional parts from P^k and P^c, and the
+clock λ/l0 = γ̇/(2π n d² χ √T) = (8/(5√π χ)) a*.  Each row of the time series is one stretch of
+about half a collision per particle (whole drive intervals); P, T and the collision counts of a row
+are exact time integrals over it (:mod:`hybridshear.edmd.observables`).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from tqdm import tqdm
+
+from hybridshear.edmd import kernel as K
+from hybridshear.edmd import layout as L
+from hybridshear.edmd.calendar import heap_build
+from hybridshear.edmd.observables import block_values, energy_budget
+from hybridshear.io.result import cpu_seconds, make_result
+from hybridshear.theory import NU_CONVENTION, chi_cs
+
+if TYPE_CHECKING:  # pragma: no cover
+    from hybridshear.edmd.simulation import Simulation
+
+#: columns of the time series (one row per stretch of ~``ROW_COLLISIONS`` collisions per particle)
+SERIES_COLUMNS = ("collisions", "time", "T", "T_over_T0", "lambda_l0", "a_star",
+                  "Pk_xx", "Pk_yy", "Pk_zz", "Pk_xy", "Pc_xx", "Pc_yy", "Pc_zz", "Pc_xy",
+                  "eta_star_kinetic", "eta_star_collisional", "eta_star", "zeta_star",
+                  "nu_over_nuM")
+#: collisions per particle in one time-series row (the DSMC's chunk is about the same)
+ROW_COLLISIONS = 0.5
+#: collisions per kernel call in the undriven melting phase
+MELT_CHUNK = 200_000
+
+
+def block_mean(x: np.ndarray, n_blocks: int) -> tuple[float, float]:
+    """Mean and standard error of a series from ``n_blocks`` consecutive block means (as the DSMC's
+    :func:`hybridshear.dsmc.simulation.block_error`)."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 2:
+        return (float(x.mean()) if x.size else math.nan), math.nan
+    nb = max(2, min(int(n_blocks), x.size))
+    means = np.array([b.mean() for b in np.array_split(x, nb)])
+    return float(x.mean()), float(means.std(ddof=1) / math.sqrt(nb))
+
+
+class DrivenRun:
+    """The anti-drag transient of one simulation (melt, reset to λ/l0 = lambda_start, drive).
+
+    Attributes
+    ----------
+    rows : list of ndarray
+        The time series, columns :data:`SERIES_COLUMNS`.
+    drv : ndarray
+        [rescalings, energy injected, energy lost to inelasticity] of the driven phase.
+    fed : float
+        Energy fed in by the shear over the driven phase, −γ̇ (Σ∫c_x c_y dt + Σ r_y J_x).
+    energy_start : float
+        Peculiar kinetic energy at the start of the driven phase (after the reset).
+    """
+
+    def __init__(self, sim: "Simulation") -> None:
+        self.sim = sim
+        sc = sim.scene
+        self.scene = sc
+        self.n = sc.n_particles
+        self.nd = sc.n_particles / sim.volume
+        self.chi = float(chi_cs(sc.phi))
+        self.interval = max(1, int(round(sc.drive_interval * self.n / 2)))
+        self.per_row = max(1, int(round(ROW_COLLISIONS / sc.drive_interval)))
+        self.rows: list[np.ndarray] = []
+        self.drv = np.zeros(3)
+        self.fed = 0.0
+        self.energy_start = math.nan
+        self.t0 = math.nan
+        self.coll_start = 0
+        self.melt_T = math.nan
+
+    # ---------------------------------------------------------------------------- clock --
+    def lambda_of(self, temperature: float) -> float:
+        """λ/l0 = γ̇/(2π n χ √T)."""
+        return self.scene.shear_rate / (2.0 * math.pi * self.nd * self.chi * math.sqrt(temperature))
+
+    def nu0(self, temperature: float) -> float:
+        """ν0 = (16/5)√π n √T (no χ)."""
+        return 3.2 * math.sqrt(math.pi) * self.nd * math.sqrt(temperature)
+
+    # ------------------------------------------------------------------------------ run --
+    def _predict_all(self) -> None:
+        s = self.sim.s
+        K.predict_all(s["clk"][L.T_NOW], s["pos"], s["vel"], s["tp"], s["cc"], s["head"],
+                      s["nxt"], s["ev_t"], s["ev_kind"], s["ev_j"], s["ev_jc"], s["ev_img"],
+                      s["count"], s["fp"], s["ip"], s["clk"])
+        heap_build(s["heap"], s["hpos"], s["ev_t"])
+
+    def _rescale(self, factor: float) -> None:
+        s = self.sim.s
+        K.rescale_peculiar(s["clk"][L.T_NOW], 0.0, factor, s["pos"], s["vel"], s["omg"], s["tp"],
+                           s["tacc"], s["nonaff"], s["acc"], s["prof"], s["fp"], s["ip"])
+        self._predict_all()
+
+    def melt_and_reset(self) -> None:
+        """The undriven melting phase (``equilibrate`` collisions per particle), then the peculiar
+        velocities scaled to λ/l0 = ``lambda_start``; measurement starts."""
+        sim = self.sim
+        mark = (sim.collisions, sim.time)
+        while sim.status == "ok" and sim.collisions < sim.plan.equilibrate:
+            target = min(sim.plan.equilibrate, sim.collisions + MELT_CHUNK)
+            sim._check_status(sim._events(target))
+            if sim._check_stall(*mark):
+                mark = (sim.collisions, sim.time)
+        if sim.status != "ok":
+            return
+        t_now = 2.0 * sim.kinetic_energy() / (3.0 * self.n)
+        self.melt_T = t_now
+        sqrt_t0 = self.scene.shear_rate / (2.0 * math.pi * self.nd * self.chi
+                                           * self.scene.lambda_start)
+        self._rescale(sqrt_t0 / math.sqrt(t_now))
+        sim._start_measuring()
+        self.energy_start = sim.kinetic_energy()
+        self.t0 = 2.0 * self.energy_start / (3.0 * self.n)
+        self.coll_start = sim.collisions
+
+    def step_row(self) -> np.ndarray:
+        """Run one row (``per_row`` drive intervals) and append its time-series row."""
+        sim = self.sim
+        s = sim.s
+        code = K.run_driven(self.per_row, self.interval, *(s[k] for k in _STATE25), s["fp"],
+                            s["ip"], s["clk"], self.drv)
+        sim._check_status(code)
+        K.close_block(s["clk"][L.T_NOW], s["pos"], s["vel"], s["omg"], s["tp"], s["tacc"],
+                      s["acc"], s["prof"], s["fp"], s["ip"])
+        now = sim.time
+        acc = s["acc"]
+        acc[L.A_TIME] = now - sim.block_start
+        row = self.row_of(acc, now)
+        fed, _ = energy_budget(acc, self.scene.shear_rate)
+        self.fed += fed
+        acc[:] = 0.0
+        s["prof"][:] = 0.0
+        sim.block_start = now
+        self.rows.append(row)
+        return row
+
+    def row_of(self, acc: np.ndarray, now: float) -> np.ndarray:
+        """One time-series row from the accumulators of a stretch."""
+        sc = self.scene
+        v = block_values(acc, n=self.n, volume=self.sim.volume, phi=sc.phi, gamma=sc.shear_rate,
+                         inertia=sc.inertia, rough=False)
+        tt = float(v["T"])
+        nt = self.nd * tt
+        pk = 0.5 * (v["stress_kinetic"] + v["stress_kinetic"].T) / nt
+        pc = 0.5 * (v["stress_collisional"] + v["stress_collisional"].T) / nt
+        nu0 = self.nu0(tt)
+        ast = sc.shear_rate / nu0
+        ek = -pk[0, 1] / ast
+        ec = -pc[0, 1] / ast
+        zeta = float(v["dissipation"]) / (1.5 * nt * nu0)
+        nu_m = 4.0 * math.sqrt(math.pi) * self.nd * self.chi * math.sqrt(tt)
+        coll = 2.0 * (self.sim.collisions - self.coll_start) / self.n
+        return np.array([coll, now, tt, tt / self.t0, self.lambda_of(tt), ast,
+                         pk[0, 0], pk[1, 1], pk[2, 2], pk[0, 1], pc[0, 0], pc[1, 1], pc[2, 2],
+                         pc[0, 1], ek, ec, ek + ec, zeta, float(v["collision_rate"]) / nu_m])
+
+    def run(self, progress: bool | None = None) -> dict[str, Any]:
+        """Melt, reset and drive until λ/l0 ≤ ``lambda_end``; return the result document."""
+        sim = self.sim
+        sc = self.scene
+        t0w, t0c = time.perf_counter(), cpu_seconds()
+        cap = int(round(sc.produce * self.n / 2))
+        bar = tqdm(total=100, unit="%", file=sys.stderr, delay=2.0, desc="edmd antidrag",
+                   leave=False, disable={True: False, False: True}.get(progress))
+        try:
+            self.melt_and_reset()
+            span = math.log(sc.lambda_start / sc.lambda_end)
+            done = 0
+            while sim.status == "ok":
+                row = self.step_row()
+                lam = row[4]
+                pct = int(100 * min(1.0, math.log(sc.lambda_start / max(lam, 1e-300)) / span))
+                if pct > done:
+                    bar.update(pct - done)
+                    done = pct
+                if lam <= sc.lambda_end:
+                    break
+                if sim.collisions - self.coll_start >= cap:
+                    sim.status = "failed"
+                    sim.reason = (f"lambda/l0 = {lam:.4g} had not reached lambda_end = "
+                                  f"{sc.lambda_end:.4g} after produce = {sc.produce:g} collisions "
+                                  "per particle")
+        finally:
+            bar.close()
+            sim.wall += time.perf_counter() - t0w
+            sim.cpu += cpu_seconds() - t0c
+        return self.result()
+
+    # -------------------------------------------------------------------------- results --
+    @property
+    def time_series(self) -> dict[str, np.ndarray]:
+        """The recorded time series, one array per :data:`SERIES_COLUMNS` name."""
+        arr = np.array(self.rows) if self.rows else np.zeros((0, len(SERIES_COLUMNS)))
+        return {k: arr[:, i] for i, k in enumerate(SERIES_COLUMNS)}
+
+    @property
+    def window(self) -> np.ndarray:
+        """The rows averaged for the long-time values: λ/l0 ≤ ``lambda_window``."""
+        return self.time_series["lambda_l0"] <= self.scene.lambda_window
+
+    def estimate(self, name: str) -> tuple[float, float]:
+        """Window mean of a time-series column and its block-average standard error."""
+        return block_mean(self.time_series[name][self.window], self.scene.n_blocks)
+
+    @property
+    def eta_star(self) -> dict[str, tuple[float, float]]:
+        """Long-time η* and its kinetic and collisional parts, each (value, standard error)."""
+        return {"total": self.estimate("eta_star"),
+                "kinetic": self.estimate("eta_star_kinetic"),
+                "collisional": self.estimate("eta_star_collisional")}
+
+    def result(self) -> dict[str, Any]:
+        """The result document of the driven run."""
+        sim = self.sim
+        sc = self.scene
+        obs: dict[str, Any] = {}
+        err: dict[str, Any] = {}
+        nwin = int(self.window.sum()) if self.rows else 0
+        if nwin >= 2:
+            for k in ("eta_star", "eta_star_kinetic", "eta_star_collisional", "a_star",
+                      "lambda_l0", "zeta_star", "nu_over_nuM"):
+                obs[k], err[k] = self.estimate(k)
+            comps = {}
+            for part, pre in (("kinetic", "Pk_"), ("collisional", "Pc_")):
+                m = np.zeros((3, 3))
+                for q, (i, j) in zip(("xx", "yy", "zz", "xy"), ((0, 0), (1, 1), (2, 2), (0, 1))):
+                    m[i, j] = m[j, i] = self.estimate(pre + q)[0]
+                comps[part] = m
+            comps["total"] = comps["kinetic"] + comps["collisional"]
+            obs["stress_over_nT"] = {k: v.tolist() for k, v in comps.items()}
+            obs["nu_convention"] = NU_CONVENTION
+            obs["kind"] = "transient"
+            obs["chi"] = self.chi
+            ts = self.time_series
+            step = max(1, len(ts["collisions"]) // 200)
+            obs["time_series"] = {k: v[::step].tolist() for k, v in ts.items()}
+        status, reason = sim.status, sim.reason
+        if status == "ok" and nwin < 2:
+            status, reason = "failed", "fewer than two time-series rows in the lambda/l0 window"
+        bad = sorted(k for k, x in obs.items() if isinstance(x, float) and not math.isfinite(x))
+        if status == "ok" and bad:
+            status, reason = "failed", f"non-finite observables: {', '.join(bad)}"
+        diag = dict(sim.diagnostics)
+        diag.update({
+            "drive": sc.drive, "drive_interval": sc.drive_interval,
+            "drive_interval_collisions": self.interval, "rescalings": int(self.drv[0]),
+            "energy_injected": float(self.drv[1]), "energy_lost": float(self.drv[2]),
+            "energy_fed_by_shear": self.fed, "energy_start": self.energy_start,
+            "T_melt": self.melt_T, "T_start": self.t0, "window_rows": nwin,
+            "rows": len(self.rows), "error_method": f"{sc.n_blocks} blocks of the window",
+            "driven_collisions_per_particle": 2.0 * (sim.collisions - self.coll_start) / self.n,
+        })
+        coll = sim.collisions
+        cost = {"wall_s": sim.wall, "cpu_s": sim.cpu, "events": int(sim.s["cnt"][L.C_EVENTS]),
+                "collisions": coll, "collisions_per_s": coll / sim.wall if sim.wall > 0 else None,
+                "collisions_per_particle": 2.0 * coll / self.n}
+        return make_result("edmd", sc.to_dict(), obs, err, diag, cost, status=status,
+                           reason=reason, started=sim.started)
+
+
+#: the state arrays passed to the event loop, in order (``Simulation``'s STATE without fp/ip/clk)
+_STATE25 = ("pos", "vel", "omg", "tp", "tacc", "nonaff", "tlast", "rapid", "count", "cc", "img",
+            "head", "nxt", "prv", "ev_t", "ev_kind", "ev_j", "ev_jc", "ev_img", "heap", "hpos",
+            "acc", "prof", "cnt", "diag")

@@ -1,0 +1,112 @@
+"""The event-driven scene: :class:`~hybridshear.scene.Scene` plus the anti-drag drive of seed 000.
+
+``drive = "none"`` (the default) is the plain sheared (or equilibrium) run of :class:`Scene`, and an
+:class:`EDMDScene` with every drive field at its default has exactly the ``to_dict()`` (hence the
+sweep-store hash), the TOML and the result document of the :class:`Scene` with the same values: the
+drive fields are written only when they differ from their defaults.
+
+``drive = "antidrag"`` is the driven uniform shear flow of seed 000: the energy lost to inelastic
+collisions is given back by rescaling every peculiar velocity V = v − γ̇ y x̂ (y in the primary box)
+by one common factor every ``drive_interval`` collisions per particle (the discrete form of the
+anti-drag force F = (ζ/2) m V), so viscous heating makes T grow without bound and the reduced shear
+rate a* = γ̇/ν0 (ν0 = (16/5)√π n d² √T, no χ) decreases.  The run is the transient of
+:class:`hybridshear.dsmc.scene.DSMCScene`, on the same λ/l0 clock (λ/l0 = γ̇/(2π n d² χ √T)):
+
+1. ``equilibrate`` collisions per particle of the undriven sheared run (melts the FCC start);
+2. the peculiar velocities are scaled to λ/l0 = ``lambda_start``;
+3. driven run; rows of half a collision per particle record P/(nT), a* and η*; the rows with
+   λ/l0 ≤ ``lambda_window`` are averaged; the run stops at λ/l0 ≤ ``lambda_end``, or fails after
+   ``produce`` collisions per particle without getting there.
+
+Zero ``lambda_*`` fields take :func:`hybridshear.dsmc.scene.default_window` (a* ≤ 0.08 and
+σ a/√T ≤ 0.16 in the window), so the EDMD and DSMC windows are the same.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from hybridshear.scene import Scene, SceneError, _param
+
+DRIVES = ("none", "antidrag")
+#: the fields :class:`EDMDScene` adds to :class:`Scene` (written only when not at their default)
+DRIVE_FIELDS = ("drive", "drive_interval", "lambda_start", "lambda_window", "lambda_end")
+
+
+@dataclass(frozen=True)
+class EDMDScene(Scene):
+    """Scene of an event-driven run, optionally driven by the anti-drag force (module docstring).
+
+    Parameters
+    ----------
+    drive : {"none", "antidrag"}
+        ``antidrag``: restore the energy lost to inelasticity by a global rescaling of the
+        peculiar velocities every ``drive_interval`` collisions per particle (smooth spheres,
+        γ̇ > 0); ``none``: the plain run of :class:`Scene`.
+    drive_interval : float
+        Collisions per particle between two rescalings, 0 < Δ ≤ 10.
+    lambda_start, lambda_window, lambda_end : float
+        The λ/l0 clock of the driven run: start, beginning of the averaging window, stop; 0 takes
+        :func:`hybridshear.dsmc.scene.default_window` (φ-dependent).
+    """
+
+    drive: str = _param("none", kind=str, choices=DRIVES, help="energy input")
+    drive_interval: float = _param(0.1, kind=float, lo=0.0, hi=10.0, lo_open=True,
+                                   help="antidrag: collisions per particle between rescalings")
+    lambda_start: float = _param(0.0, kind=float, lo=0.0, hi=10.0,
+                                 help="antidrag: initial lambda/l0 (0 = default_window(phi))")
+    lambda_window: float = _param(0.0, kind=float, lo=0.0, hi=10.0,
+                                  help="antidrag: average over lambda/l0 below this (0 = auto)")
+    lambda_end: float = _param(0.0, kind=float, lo=0.0, hi=10.0,
+                               help="antidrag: stop at this lambda/l0 (0 = auto)")
+
+    def _check(self) -> None:
+        super()._check()
+        if not self.driven:
+            defaults = {f.name: f.default for f in dataclasses.fields(self)}
+            for k in DRIVE_FIELDS[1:]:
+                if getattr(self, k) != defaults[k]:
+                    raise SceneError(f"{k}={getattr(self, k)!r} is invalid with drive=none: "
+                                     "allowed only with drive=antidrag")
+            return
+        if self.shear_rate <= 0.0:
+            raise SceneError(f"drive={self.drive!r} is invalid with shear_rate={self.shear_rate!r}: "
+                             "allowed drive=none, or shear_rate > 0 (driven uniform shear flow)")
+        if self.rough:
+            raise SceneError(f"drive={self.drive!r} is invalid with e_t={self.e_t!r}: the anti-drag "
+                             "drive is for smooth spheres, allowed e_t = -1 (or drive=none)")
+        from hybridshear.dsmc.scene import default_window
+        for k, v in default_window(self.phi).items():
+            if getattr(self, k) == 0.0:
+                object.__setattr__(self, k, v)
+        if not (self.lambda_end < self.lambda_window <= self.lambda_start):
+            raise SceneError(
+                f"lambda_window={self.lambda_window!r} is invalid: allowed lambda_end "
+                f"({self.lambda_end!r}) < lambda_window <= lambda_start ({self.lambda_start!r})")
+
+    @property
+    def driven(self) -> bool:
+        """True with the anti-drag drive."""
+        return self.drive != "none"
+
+    def _written(self) -> list[str]:
+        """Field names written out: the drive fields only when they differ from the default."""
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        return [k for k in self.field_names()
+                if k not in DRIVE_FIELDS or getattr(self, k) != defaults[k]]
+
+    def to_dict(self) -> dict[str, Any]:
+        """All inputs as a plain dict; the drive fields only when not at their defaults, so an
+        undriven scene has the dict (and the sweep-store hash) of the plain :class:`Scene`."""
+        d = {k: getattr(self, k) for k in self._written()}
+        d["method"] = self.method
+        return d
+
+    def to_toml(self) -> str:
+        """The scene as TOML text (round-trips through :meth:`from_toml`)."""
+        lines = []
+        for k in self._written():
+            v = getattr(self, k)
+            lines.append(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v!r}")
+        return "\n".join(lines) + "\n"
