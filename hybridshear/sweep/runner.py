@@ -27,6 +27,8 @@ class SweepReport:
     skipped_failed: int = 0
     wall_s: float = 0.0
     workers: int = 0
+    resubmitted: int = 0
+    worker_restarts: int = 0
 
     def count(self, outcome: str) -> int:
         return sum(1 for s in self.summaries if s["outcome"] == outcome)
@@ -44,6 +46,9 @@ class SweepReport:
         return (f"{self.points} points: {self.ok} computed ok, {self.failed} failed, "
                 f"{self.skipped} already done, {self.skipped_failed} failed before (not retried)"
                 + (f", {busy} busy in another sweep" if busy else "")
+                + (f", {self.resubmitted} resubmitted after a lost worker" if self.resubmitted
+                   else "")
+                + (f", {self.worker_restarts} worker restarts" if self.worker_restarts else "")
                 + f"; {self.wall_s:.1f} s wall on {self.workers} worker(s); store {self.store}")
 
 
@@ -65,6 +70,103 @@ def local_cluster(n_workers: int | None = None):
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         return LocalCluster(n_workers=n_workers or default_workers(), threads_per_worker=1,
                             processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+
+
+#: seconds between checks of the workers while waiting for results
+WATCH_INTERVAL_S = 2.0
+#: seconds a LocalCluster may run short of workers before the sweep starts new ones
+RESTART_GRACE_S = 5.0
+#: seconds without any worker on an external scheduler before the sweep warns (it keeps waiting)
+NO_WORKER_WARN_S = 60.0
+#: a point whose worker is lost is resubmitted this many times (each submission allows Dask's
+#: ``distributed.scheduler.allowed-failures`` worker deaths) before it is recorded as failed
+MAX_RESUBMITS = 3
+#: attempts at starting the LocalCluster (a worker killed during start-up fails the start)
+CLUSTER_START_ATTEMPTS = 3
+
+
+def start_local_cluster(n_workers: int | None = None, attempts: int = CLUSTER_START_ATTEMPTS):
+    """:func:`local_cluster`, retried when a worker dies while the cluster starts."""
+    last = None
+    for _ in range(attempts):
+        try:
+            return local_cluster(n_workers)
+        except Exception as exc:  # a nanny whose worker was killed during start-up
+            last = exc
+            time.sleep(1.0)
+    raise RuntimeError(f"could not start a LocalCluster of {n_workers or default_workers()} "
+                       f"workers in {attempts} attempts: {type(last).__name__}: {last}") from last
+
+
+class WorkerWatch:
+    """Keeps a sweep's LocalCluster at strength while the sweep waits.
+
+    A nanny whose worker is killed while it starts gives up, and the LocalCluster does not
+    replace it; with every nanny gone the sweep would wait forever.  Here a cluster short of
+    workers for ``RESTART_GRACE_S`` is scaled back to its size (which starts new nannies).  On an
+    external scheduler nothing can be started: a warning is printed while no worker is connected.
+    """
+
+    def __init__(self, client, cluster, wanted: int) -> None:
+        self.client = client
+        self.cluster = cluster
+        self.wanted = wanted
+        self.restarts = 0
+        self._short_since: float | None = None
+        self._warned = 0.0
+
+    def alive(self) -> int:
+        try:
+            return len(self.client.scheduler_info().get("workers", {}))
+        except Exception:  # pragma: no cover - scheduler unreachable for a moment
+            return 0
+
+    def restart_lost(self) -> None:
+        """Replace the nannies whose worker is not connected (given up, failed or stuck)."""
+        try:
+            info = self.client.scheduler_info().get("workers", {})
+        except Exception:  # pragma: no cover - scheduler unreachable for a moment
+            return
+        alive = {w.get("name") for w in info.values()}
+        lost = [name for name in list(self.cluster.worker_spec) if name not in alive]
+        for name in lost:
+            # without its spec the nanny is closed by the cluster, and scale() opens a new one
+            del self.cluster.worker_spec[name]
+        self.restarts += len(lost)
+        self.cluster.scale(self.wanted)
+
+    def check(self) -> None:
+        now = time.monotonic()
+        n = self.alive()
+        if os.environ.get("HYBRIDSHEAR_SWEEP_DEBUG"):
+            cl = self.cluster
+            st = {k: (str(getattr(w, "status", "?")), getattr(w, "worker_address", None))
+                  for k, w in (cl.workers.items() if cl is not None else ())}
+            with open(os.environ["HYBRIDSHEAR_SWEEP_DEBUG"], "a") as fh:
+                print(f"{now:.1f} alive={n} spec={len(cl.worker_spec) if cl else '-'} "
+                      f"nannies={st} short_since={self._short_since}", file=fh)
+        short = n < self.wanted if self.cluster is not None else n == 0
+        if not short:
+            self._short_since = None
+            return
+        self._short_since = self._short_since or now
+        waited = now - self._short_since
+        if self.cluster is not None:
+            if waited >= RESTART_GRACE_S:
+                self.restart_lost()
+                self._short_since = now
+        elif waited >= NO_WORKER_WARN_S and now - self._warned >= 300.0:
+            self._warned = now
+            print(f"hybridshear sweep: no worker connected to the scheduler for {waited:.0f} s; "
+                  "waiting", file=sys.stderr)
+
+
+def _record_lost(store: Store, key: str, sc: Scene, exc: BaseException, attempts: int) -> dict:
+    reason = (f"worker lost in {attempts} submissions: {type(exc).__name__}: {exc}")
+    with store.lock(key) as mine:
+        if mine and store.status(key) not in ("ok",):
+            store.write(key, failed_document(sc.method, sc.to_dict(), reason))
+    return {"key": key, "outcome": "failed", "reason": reason, "wall_s": 0.0, "resumed": False}
 
 
 def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | None = None,
@@ -96,7 +198,8 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
     progress : bool, optional
         tqdm bar on stderr (points done / failed / remaining); default when stderr is a terminal.
     """
-    from distributed import Client, as_completed
+    from distributed import Client, wait
+    from distributed.utils import TimeoutError as DaskTimeoutError
     store = Store(store)
     store.root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -135,36 +238,56 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
                 if scheduler:
                     own_client = client = Client(scheduler, timeout="30s")
                 else:
-                    own_cluster = local_cluster(n_workers)
+                    own_cluster = start_local_cluster(n_workers)
                     own_client = client = Client(own_cluster)
             rep.workers = len(client.scheduler_info().get("workers", {}))
-            futures = {}
-            for key, sc in todo.items():
-                fut = client.submit(run_point, sc.method, sc.to_dict(), str(store.root.resolve()),
-                                    retry_failed=retry_failed, checkpoint_every=checkpoint_every,
-                                    overlap_tolerance=overlap_tolerance,
-                                    keep_checkpoint=keep_checkpoints, key=f"hybridshear-{key}",
-                                    pure=False)
-                futures[fut] = key
-            for fut in as_completed(futures):
-                key = futures[fut]
+            wanted = len(own_cluster.worker_spec) if own_cluster is not None else 0
+            attempts: dict[str, int] = {}
+
+            def submit(key: str):
+                attempts[key] = attempts.get(key, 0) + 1
+                sc = todo[key]
+                return client.submit(run_point, sc.method, sc.to_dict(), str(store.root.resolve()),
+                                     retry_failed=retry_failed, checkpoint_every=checkpoint_every,
+                                     overlap_tolerance=overlap_tolerance,
+                                     keep_checkpoint=keep_checkpoints,
+                                     key=f"hybridshear-{key}-{attempts[key]}", pure=False)
+
+            pending = {submit(key): key for key in todo}
+            watch = WorkerWatch(client, own_cluster, wanted)
+            while pending:
                 try:
-                    summ = fut.result()
-                except Exception as exc:  # the worker died (KilledWorker) or lost the task
-                    sc = todo[key]
-                    reason = f"worker lost: {type(exc).__name__}: {exc}"
-                    with store.lock(key) as mine:
-                        if mine and store.status(key) not in ("ok",):
-                            store.write(key, failed_document(sc.method, sc.to_dict(), reason))
-                    summ = {"key": key, "outcome": "failed", "reason": reason, "wall_s": 0.0,
-                            "resumed": False}
-                if summ["outcome"] == "done":
-                    rep.skipped += 1
-                elif summ["outcome"] == "done-failed":
-                    rep.skipped_failed += 1
-                else:
-                    rep.summaries.append(summ)
-                post(1)
+                    done, _ = wait(list(pending), timeout=WATCH_INTERVAL_S,
+                                   return_when="FIRST_COMPLETED")
+                except (TimeoutError, DaskTimeoutError):
+                    done = ()
+                watch.check()
+                for fut in done:
+                    key = pending.pop(fut)
+                    try:
+                        # a finished task whose worker dies before its summary is fetched is
+                        # computed again: keep watching the workers meanwhile
+                        summ = fut.result(timeout=WATCH_INTERVAL_S)
+                    except (TimeoutError, DaskTimeoutError):
+                        pending[fut] = key
+                        continue
+                    except Exception as exc:  # the worker died (KilledWorker) or lost the task
+                        fut.release()
+                        if attempts[key] <= MAX_RESUBMITS:
+                            # not the point's fault: resubmit; it resumes from its checkpoint
+                            pending[submit(key)] = key
+                            rep.resubmitted += 1
+                            continue
+                        summ = _record_lost(store, key, todo[key], exc, attempts[key])
+                    fut.release()
+                    if summ["outcome"] == "done":
+                        rep.skipped += 1
+                    elif summ["outcome"] == "done-failed":
+                        rep.skipped_failed += 1
+                    else:
+                        rep.summaries.append(summ)
+                    post(1)
+            rep.worker_restarts = watch.restarts
     finally:
         bar.close()
         if own_client is not None:

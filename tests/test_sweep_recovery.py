@@ -1,0 +1,172 @@
+"""Sweeps recover from lost workers: a LocalCluster whose nannies gave up is brought back to
+strength, and a point whose worker died is resubmitted (it resumes from its checkpoint) instead of
+being recorded as failed."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+
+from hybridshear.scene import Scene
+from hybridshear.sweep import Store, run_sweep, scene_hash
+from hybridshear.sweep import runner
+
+distributed = pytest.importorskip("distributed")
+
+#: a few seconds of EDMD each (long enough to be hit by a kill while it runs)
+POINT = dict(n_particles=108, equilibrate=50.0, produce=3000.0, n_blocks=5)
+
+
+class _FakeClient:
+    def __init__(self, n):
+        self.n = n
+
+    def scheduler_info(self):
+        return {"workers": {f"tcp://w{i}": {"name": i} for i in range(self.n)}}
+
+
+class _FakeCluster:
+    def __init__(self, n):
+        self.scaled = []
+        self.worker_spec = {i: {} for i in range(n)}
+        self._i = n
+
+    def scale(self, n):  # SpecCluster names new workers by a running counter
+        self.scaled.append(n)
+        while len(self.worker_spec) < n:
+            self.worker_spec[self._i] = {}
+            self._i += 1
+
+
+def test_worker_watch_scales_a_short_cluster_back_after_the_grace(monkeypatch):
+    cl = _FakeCluster(2)
+    c = _FakeClient(2)
+    w = runner.WorkerWatch(c, cl, 2)
+    w.check()
+    assert cl.scaled == [] and w.restarts == 0  # at strength: nothing to do
+    c.n = 1  # worker 1 lost
+    w.check()
+    assert cl.scaled == []  # short, but inside the grace (a nanny may be restarting its worker)
+    monkeypatch.setattr(runner, "RESTART_GRACE_S", 0.0)
+    w.check()
+    # the lost worker's spec is replaced by a new one; the live one is kept
+    assert cl.scaled == [2] and w.restarts == 1 and sorted(cl.worker_spec) == [0, 2]
+
+
+def test_worker_watch_on_an_external_scheduler_only_warns(monkeypatch, capsys):
+    monkeypatch.setattr(runner, "NO_WORKER_WARN_S", 0.0)
+    w = runner.WorkerWatch(_FakeClient(0), None, 0)
+    w.check()
+    w.check()
+    assert "no worker connected" in capsys.readouterr().err
+
+
+def _sweep_in_thread(scenes, store, **kw):
+    box: dict = {}
+
+    def target():
+        try:
+            box["report"] = run_sweep(scenes, store, **kw)
+        except BaseException as exc:  # pragma: no cover - reported by the assertion below
+            box["error"] = exc
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    return th, box
+
+
+def test_sweep_restarts_workers_whose_nanny_gave_up(tmp_path, monkeypatch):
+    """Close the only nanny (what a nanny does when its worker is killed while starting): the
+    LocalCluster does not replace it; the sweep must, and finish every point."""
+    monkeypatch.setattr(runner, "RESTART_GRACE_S", 1.0)
+    made = {}
+    real = runner.start_local_cluster
+
+    def capture(n=None, attempts=runner.CLUSTER_START_ATTEMPTS):
+        made["cluster"] = real(n, attempts)
+        return made["cluster"]
+    monkeypatch.setattr(runner, "start_local_cluster", capture)
+    scenes = [Scene(phi=0.3, e_n=0.9, seed=s, **POINT) for s in (1, 2)]
+    store = tmp_path / "store"
+    th, box = _sweep_in_thread(scenes, store, n_workers=1, progress=False)
+    t0 = time.time()
+    while "cluster" not in made or not made["cluster"].workers:
+        assert time.time() - t0 < 120, "the cluster did not start"
+        time.sleep(0.1)
+    cl = made["cluster"]
+    time.sleep(1.0)
+    for nanny in list(cl.workers.values()):
+        cl.sync(nanny.close)
+    th.join(timeout=300)
+    assert not th.is_alive(), "the sweep hangs without workers"
+    assert "error" not in box, box.get("error")
+    rep = box["report"]
+    assert rep.worker_restarts >= 1
+    st = Store(store)
+    assert [st.status(scene_hash(s.to_dict())) for s in scenes] == ["ok", "ok"]
+
+
+def test_killed_worker_resubmits_the_point_which_resumes(tmp_path, monkeypatch):
+    """With Dask allowing no worker death per task, one kill of the worker running a point
+    raises KilledWorker: the sweep resubmits it, and it ends ok, resumed from its checkpoint."""
+    import dask
+    from distributed import Client
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = runner.local_cluster(1)  # the scheduler reads the setting when it starts
+    try:
+        c = Client(cluster)
+        sc = Scene(phi=0.3, e_n=0.9, seed=3, **POINT)
+        store = tmp_path / "store"
+        ck = Store(store).checkpoint_path(scene_hash(sc.to_dict()))
+        th, box = _sweep_in_thread([sc], store, client=c, checkpoint_every=300.0, progress=False)
+        t0 = time.time()
+        while not ck.exists():
+            assert time.time() - t0 < 120, "no checkpoint written"
+            time.sleep(0.05)
+        for pid in c.run(os.getpid).values():
+            os.kill(pid, 9)
+        th.join(timeout=300)
+        assert not th.is_alive()
+        assert "error" not in box, box.get("error")
+        rep = box["report"]
+        c.close()
+    finally:
+        cluster.close()
+    assert rep.resubmitted == 1
+    doc = Store(store).read(scene_hash(sc.to_dict()))
+    assert doc["status"] == "ok"
+    assert doc["diagnostics"]["sweep"]["resumed_from_checkpoint"] is True
+
+
+def test_a_worker_killed_while_the_cluster_starts_does_not_end_the_sweep():
+    """Killing the first worker process the moment it appears makes LocalCluster's start fail
+    ("Nanny failed to start"); the sweep's start is retried."""
+    psutil = pytest.importorskip("psutil")
+    killed = []
+
+    def killer():
+        me = psutil.Process()
+        t0 = time.time()
+        while time.time() - t0 < 60:
+            for k in me.children(recursive=True):
+                try:
+                    if "spawn_main" in " ".join(k.cmdline()):
+                        k.kill()
+                        killed.append(k.pid)
+                        return
+                except psutil.Error:
+                    pass
+            time.sleep(0.01)
+    th = threading.Thread(target=killer, daemon=True)
+    th.start()
+    cluster = runner.start_local_cluster(2)
+    try:
+        th.join(timeout=60)
+        assert killed, "the killer found no worker process"
+        from distributed import Client
+        with Client(cluster) as c:
+            c.wait_for_workers(2, timeout=60)
+            assert c.submit(sum, [1, 2]).result(timeout=60) == 3
+    finally:
+        cluster.close()
