@@ -35,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
 SERIES_COLUMNS = ("collisions", "time", "T", "T_over_T0", "lambda_l0", "a_star",
                   "Pk_xx", "Pk_yy", "Pk_zz", "Pk_xy", "Pc_xx", "Pc_yy", "Pc_zz", "Pc_xy",
                   "eta_star_kinetic", "eta_star_collisional", "eta_star", "zeta_star",
-                  "nu_over_nuM")
+                  "nu_over_nuM", "Q6", "q6")
 #: collisions per particle in one time-series row (the DSMC's chunk is about the same)
 ROW_COLLISIONS = 0.5
 #: collisions per kernel call in the undriven melting phase
@@ -169,7 +169,8 @@ class DrivenRun:
         coll = 2.0 * (self.sim.collisions - self.coll_start) / self.n
         return np.array([coll, now, tt, tt / self.t0, self.lambda_of(tt), ast,
                          pk[0, 0], pk[1, 1], pk[2, 2], pk[0, 1], pc[0, 0], pc[1, 1], pc[2, 2],
-                         pc[0, 1], ek, ec, ek + ec, zeta, float(v["collision_rate"]) / nu_m])
+                         pc[0, 1], ek, ec, ek + ec, zeta, float(v["collision_rate"]) / nu_m,
+                         float(v["Q6"]), float(v["q6"])])
 
     def run(self, progress: bool | None = None) -> dict[str, Any]:
         """Melt, reset and drive until λ/l0 ≤ ``lambda_end``; return the result document."""
@@ -235,7 +236,7 @@ class DrivenRun:
         nwin = int(self.window.sum()) if self.rows else 0
         if nwin >= 2:
             for k in ("eta_star", "eta_star_kinetic", "eta_star_collisional", "a_star",
-                      "lambda_l0", "zeta_star", "nu_over_nuM"):
+                      "lambda_l0", "zeta_star", "nu_over_nuM", "Q6", "q6"):
                 obs[k], err[k] = self.estimate(k)
             comps = {}
             for part, pre in (("kinetic", "Pk_"), ("collisional", "Pc_")):
