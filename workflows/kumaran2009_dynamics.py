@@ -791,9 +791,22 @@ def _fmt(v, e=None, nd=4):
     return s + (f" ± {e:.2g}" if e is not None and math.isfinite(e) else "")
 
 
-def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime: dict) -> None:
+def _tail_slope(t: np.ndarray, psi: np.ndarray, err: np.ndarray, t0: float,
+                t1: float) -> tuple[float, float]:
+    """Weighted slope of ln|ψ| against ln t over [t0, t1], points with |ψ| > 2σ only."""
+    sel = (t >= t0) & (t <= t1) & (np.abs(psi) > 2 * err) & (err > 0)
+    if sel.sum() < 3:
+        return math.nan, math.nan
+    x, y, w = np.log(t[sel]), np.log(np.abs(psi[sel])), np.abs(psi[sel]) / err[sel]
+    coef, cov = np.polyfit(x, y, 1, w=w, cov="unscaled")
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
+def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime: dict,
+                 planned: list[Point] | None = None) -> None:
     ok = [a for a in A.values() if a.get("status") == "ok"]
     failed = [a for a in A.values() if a.get("status") != "ok"]
+    missing = [p for p in (planned or []) if p.name not in A]
     L = ["# Seed 001 (Kumaran 2009) dynamics: MSD, diffusion, F_s(k,t), VACF — EDMD reproduction",
          "",
          f"Protocol: **{pr['name']}** (equilibration {pr['equilibrate']:g} collisions/particle "
@@ -808,6 +821,10 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
          f"{runtime.get('cpu_run', 0):.0f} s, analysis {runtime.get('cpu_analysis', 0):.0f} s "
          "CPU (cached points not counted).",
          ""]
+    if missing:
+        L += [f"Not run (yet): {len(missing)} planned points — " + "; ".join(
+            f"{p.family} φ={p.phi:g}" + (f" N={p.n}" if p.n != 500 else "")
+            + (" (VACF)" if p.kind == "fine" else "") for p in missing) + ".", ""]
     if failed:
         L += ["Failed points: " + "; ".join(f"{a['point']['kind']} φ={a['point']['phi']} "
                                             f"e_n={a['point']['e_n']} e_t={a['point']['e_t']}: "
@@ -949,6 +966,11 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
         L.append(f"* elastic φ={phi:g}: first significantly negative ψ at t√T/d = "
                  f"{t[neg[0]]:.3f}" if neg.size else f"* elastic φ={phi:g}: ψ never "
                  f"significantly negative")
+        if phi == 0.2:
+            sl, se = _tail_slope(t, psi, np.array(a["vacf"]["iso_err"]), 1.0, 5.0)
+            L.append(f"  long-time tail: slope of ln|ψ| against ln t over t√T/d = 1–5: "
+                     f"{sl:.2f} ± {se:.2f} (fit error ignores lag-to-lag correlation; paper and "
+                     "Alder–Wainwright: −3/2)")
     L.append("")
     L.append("Paper (fig. 14): the sheared VACF is nearly isotropic and decorrelates within 1/γ̇; "
              "no repeated sign changes.")
@@ -965,8 +987,10 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
         j1 = int(np.argmin(np.abs(t - 1.0)))
         psi = np.array(a["vacf"]["iso"])
         err = np.array(a["vacf"]["iso_err"])
+        sl, se = _tail_slope(t, psi, err, 0.1, 0.5)
         L.append(f"* φ={phi:g}: " + ", ".join(row) + f"; |ψ(tγ̇=1)| = {abs(psi[j1]):.2g} ± "
-                 f"{err[j1]:.1g}; collision time 1/ω = {1 / a['collision_rate']:.4f}/γ̇")
+                 f"{err[j1]:.1g}; collision time 1/ω = {1 / a['collision_rate']:.4f}/γ̇; slope of "
+                 f"ln|ψ| against ln t over tγ̇ = 0.1–0.5: {sl:.2f} ± {se:.2f} (paper's guide −9/2)")
     if checks["enskog"]:
         L += ["", "## Elastic equilibrium diffusion against Enskog", "",
               "D_E = 3/(8nd²χ)√(T/πm), χ Carnahan–Starling.  MD is known to deviate from D_E "
@@ -1017,7 +1041,7 @@ def run_workflow(out: Path, pr: dict[str, Any], points: list[Point] | None = Non
     make_figures(A, out)
     write_csv(A, out / "diffusion.csv")
     runtime["wall"] = time.time() - runtime.pop("wall_start")
-    write_report(A, checks, out, pr, runtime)
+    write_report(A, checks, out, pr, runtime, planned=points)
     return {"analyses": A, "checks": checks, "runtime": runtime}
 
 
