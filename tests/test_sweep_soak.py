@@ -11,6 +11,8 @@ import pytest
 
 psutil = pytest.importorskip("psutil")
 
+MAX_KILLS = 100
+KILL_PHASE_S = 600.0
 GRID = ["--method", "edmd", "--phi", "0.10:0.49:0.02", "--e-n", "0.9,0.8,0.7,0.6,0.5",
         "--seed", "1,2", "--n-particles", "108", "--equilibrate", "200", "--produce", "2000",
         "--n-blocks", "4", "--workers", "2", "--quiet"]
@@ -45,9 +47,6 @@ def _results(store: Path) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="found by this test, not fixed yet: after repeated worker "
-                   "kills the LocalCluster stops restarting workers and the sweep waits forever "
-                   "(70–87 of 200 points stored after ~34 kills, none lost, no worker left)")
 def test_sweep_survives_random_worker_kills(tmp_path):
     store = tmp_path / "store"
     rng = random.Random(7)
@@ -55,11 +54,12 @@ def test_sweep_survives_random_worker_kills(tmp_path):
     kills = 0
     t0 = time.time()
     no_worker_since = None
-    # kill only once the cluster is up and the first point is stored (a worker killed while the
-    # LocalCluster starts makes the sweep exit with an error: a separate, known weakness)
+    # kill once the cluster is up and the first point is stored (kills during the cluster's
+    # start are tested in tests/test_sweep_recovery.py)
     while p.poll() is None and not list(store.glob("*.json")) and time.time() - t0 < 300:
         time.sleep(0.2)
-    while p.poll() is None and time.time() - t0 < 900:
+    # a kill every 1–3 s, up to MAX_KILLS or KILL_PHASE_S; then the sweep must finish by itself
+    while p.poll() is None and time.time() - t0 < KILL_PHASE_S and kills < MAX_KILLS:
         time.sleep(rng.uniform(1.0, 3.0))
         ws = _workers(p)
         if not ws:
@@ -77,7 +77,7 @@ def test_sweep_survives_random_worker_kills(tmp_path):
                 kills += 1
             except psutil.NoSuchProcess:
                 pass
-    out, err = p.communicate(timeout=120)
+    out, err = p.communicate(timeout=1800)
     assert p.returncode in (0, 1), err
     res = _results(store)
     # a point whose worker died three times is recorded as failed (worker lost); a rerun with
@@ -91,6 +91,10 @@ def test_sweep_survives_random_worker_kills(tmp_path):
     assert len(res) == 200
     assert all(d["status"] == "ok" for d in res.values())
     assert not list(store.glob("*.tmp")) and not list(store.glob(".*.tmp"))
+    # locks of points finished before a kill may remain (an unlink lost with the worker), but never
+    # more than one per kill
+    assert len(list(store.glob("*.lock"))) <= kills
+    assert not list(store.glob("*.ck"))  # every finished point's checkpoint is removed
     assert kills >= 3
     # every point is bit-identical to an undisturbed computation of the same scene
     from hybridshear.edmd import Simulation

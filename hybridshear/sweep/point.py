@@ -85,6 +85,13 @@ def run_point(method: str, scene: dict[str, Any], store_dir: str, *, retry_faile
         if st == "ok" or (st == "failed" and not retry_failed):
             summary["outcome"] = "done" if st == "ok" else "done-failed"
             summary["reason"] = (store.read(key) or {}).get("reason")
+            # a finished point needs no lock nor checkpoint (a task run again after its worker
+            # died between the result and the clean-up lands here)
+            with contextlib.suppress(FileNotFoundError):
+                if not keep_checkpoint:
+                    store.checkpoint_path(key).unlink()
+            with contextlib.suppress(FileNotFoundError):
+                store.lock_path(key).unlink()
             return summary
         ck = store.checkpoint_path(key)
         if st == "failed":  # retried: from scratch
