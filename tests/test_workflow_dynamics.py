@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,3 +117,29 @@ def test_elastic_diffusion_against_enskog(physics_run):
         assert r["ok_gk"], r
     assert rows[0.2]["D_over_DE"] - 3 * rows[0.2]["D_over_DE_err"] > 1.0
     assert rows[0.45]["D_over_DE"] + 3 * rows[0.45]["D_over_DE_err"] < 1.0
+
+
+def test_flow_isf_of_diffusing_walkers_is_advection_times_gaussian(tmp_path):
+    """Sheared Brownian walkers that cross the y boundary many times (√(2 D_yy t_run) ≈ L/4):
+    |F_s(k_x, t)| = |sinc(k_x γ̇ t L/2)| exp(−k_x² ⟨Δx'²⟩/2) exactly (Gaussian), with
+    ⟨Δx'²⟩ = 2 D_xx t + 2 D_xy γ̇ t² + (2/3) D_yy γ̇² t³ — independent of the run length.  (The
+    analysis used to refer later time origins to the unwrapped y, which dephased F_s(k_x).)"""
+    from hybridshear.analysis.isf import SelfISF
+    from hybridshear.analysis.synthetic import sheared_brownian_frames, write_h5md
+    from hybridshear.io.trajectory import open_trajectory
+
+    D = ((0.05, 0.01, 0.0), (0.01, 0.05, 0.0), (0.0, 0.0, 0.05))
+    p = tmp_path / "bw.h5"
+    write_h5md(p, sheared_brownian_frames(400, 400, box=(8.0, 8.0, 8.0), D=D, dt=0.05, seed=3),
+               1.0)
+    u, meta = open_trajectory(p)
+    r = SelfISF(u, meta, multiples=(1, 2), directions="x", n_blocks=3).run().results
+    meta.close()
+    for name, n in (("kx1", 1), ("kx2", 2)):
+        k = 2 * math.pi * n / 8.0
+        # the first lobe, k_x γ̇ t L/2 < 0.9π (later lobes carry the ~1/√N scatter of the
+        # empirical y distribution)
+        t = r.time[r.time * k * 8.0 / 2 < 0.9 * math.pi]
+        msd = 2 * D[0][0] * t + 2 * D[0][1] * t ** 2 + (2 / 3) * D[1][1] * t ** 3
+        pred = np.abs(np.sinc(k * t * 8.0 / 2 / math.pi)) * np.exp(-0.5 * k * k * msd)
+        np.testing.assert_allclose(r.abs_F[name][: t.size], pred, atol=0.01)

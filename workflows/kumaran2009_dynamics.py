@@ -73,7 +73,10 @@ from hybridshear.scene import Scene
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "kumaran2009_dynamics"
 #: bump when the cached analysis changes meaning
-ANALYSIS_VERSION = 3
+ANALYSIS_VERSION = 4
+#: older cache versions still valid for points that do not draw F_s(k_x) (fig. 11): version 3
+#: predates the per-origin reference of the flow-direction F_s (hybridshear.analysis.isf)
+_COMPATIBLE = {3: lambda p: "fig11" not in p.figs}
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
@@ -298,7 +301,9 @@ def analyse_point(p: Point, out: Path) -> dict[str, Any] | None:
         return {"point": asdict(p), "status": doc["status"], "reason": doc.get("reason")}
     if cache.exists():
         a = json.loads(cache.read_text())
-        if a.get("version") == ANALYSIS_VERSION and a.get("mtime") == h5.stat().st_mtime:
+        v = a.get("version")
+        if (v == ANALYSIS_VERSION or (v in _COMPATIBLE and _COMPATIBLE[v](p))) \
+                and a.get("mtime") == h5.stat().st_mtime:
             return a
     c0 = cpu_seconds()
     obs, err = doc["observables"], doc["errors"]

@@ -5,6 +5,14 @@ along x (flow), y (gradient) and z (vorticity), k = 2π n / L.  Along y and z th
 ``F_s = F_s(k,0) exp(−D k² t)`` (eq. 3.17), and the fitted D is a cross-check of the MSD.  Along x
 the mean shear advects particles: ``|F_s|`` collapses onto one curve against ``k_x γ̇ t``
 (seed 001 fig. 11), given here as ``collapse``.
+
+Along x the displacement over a lag is referred to each time origin's own box: with unwrapped
+positions a particle that has crossed the y boundary n times since the first frame sits at
+y_u = y + n L_y and is advected at γ̇ y_u, so averaging over later origins would dephase F_s(k_x)
+by the spread of y_u (a decay growing with the run length, not a property of the flow).  The term
+γ̇ t n(t0) L_y of each origin is removed:
+``F_s(k_x, t) = Σ_n e^{i k_x γ̇ t n L_y} ⟨a(t0 + t) (a(t0) [n(t0) = n])*⟩``, a = e^{−i k·r_u}, the
+average of a single origin started in the box, as in seed 001.
 """
 from __future__ import annotations
 
@@ -65,11 +73,28 @@ class SelfISF(ShearAnalysisBase):
     def _setup(self) -> None:
         self._phase = {name: np.empty((self.n_frames, self.n_particles), dtype=np.complex128)
                        for name in self.kvectors}
+        sheared = self.meta.shear_rate != 0 and any(k[0] != 0 for k in self.kvectors.values())
+        self._ycell = np.empty((self.n_frames, self.n_particles), dtype=np.int64) if sheared \
+            else None
 
     def _accumulate(self, frame, i: int) -> None:
         r = frame.unwrapped
         for name, k in self.kvectors.items():
             self._phase[name][i] = np.exp(-1j * (r @ k))
+        if self._ycell is not None:  # boundary crossings in y since the first frame
+            self._ycell[i] = np.floor(r[:, 1] / frame.box[1]).astype(np.int64)
+
+    def _correlate(self, a: np.ndarray, k: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """⟨a(t0+t) a*(t0)⟩ over origins, each origin's advection referred to its own box."""
+        if self._ycell is None or k[0] == 0:
+            return correlation(a)
+        ly = float(self.meta.box[0][1])
+        cells = self._ycell[: a.shape[0]]
+        F = np.zeros(a.shape[0], dtype=np.complex128)
+        for n in np.unique(cells):
+            F += np.exp(1j * k[0] * self.meta.shear_rate * t * n * ly) * correlation(
+                a, np.where(cells == n, a, 0))
+        return F
 
     def _finish(self) -> None:
         dt = self.frame_dt()
@@ -82,7 +107,7 @@ class SelfISF(ShearAnalysisBase):
         res.k, res.F, res.abs_F, res.D, res.D_err, res.collapse = {}, {}, {}, {}, {}, {}
         for name, k in self.kvectors.items():
             a = self._phase[name]
-            F = correlation(a)
+            F = self._correlate(a, k, t)
             res.k[name] = k
             res.F[name] = F
             res.abs_F[name] = np.abs(F)
@@ -115,4 +140,4 @@ class SelfISF(ShearAnalysisBase):
             if key in res.D:
                 res[f"D_{d}{d}"] = res.D[key]
                 res[f"D_{d}{d}_err"] = res.D_err[key]
-        self._phase = None
+        self._phase = self._ycell = None
