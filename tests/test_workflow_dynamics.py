@@ -101,6 +101,7 @@ def test_flow_direction_isf_is_advection(physics_run):
     zero is at k_x γ̇ t = 2π/L_y for n = 1, 2, 3 — the collapse on k_x t."""
     rows = physics_run["checks"]["advection"]
     assert len(rows) == 3
+    assert all(math.isfinite(r["first_zero_measured"]) for r in rows), rows
     bad = [r for r in rows if not r["ok"]]
     assert not bad, bad
 

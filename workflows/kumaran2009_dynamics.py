@@ -445,14 +445,14 @@ def check_advection(a: dict, n_sigma: float = 4.0) -> list[dict]:
         start = int(np.argmax(F < 0.5))
         m = (F[1:-1] < F[:-2]) & (F[1:-1] <= F[2:])
         m[: max(0, start - 1)] = False
-        first = int(np.argmax(m)) + 1
         dx = x[1] - x[0]
+        zero = float(x[int(np.argmax(m)) + 1]) if m.any() else math.nan  # nan: beyond the lags
         rows.append({"k": name, "kx": k, "max_dev_sigma": float(dev.max()),
                      "max_abs_dev": float(np.abs(F[sel] - pred[sel]).max()),
-                     "first_zero_measured": float(x[first]), "first_zero_predicted": 2 * math.pi / L,
+                     "first_zero_measured": zero, "first_zero_predicted": 2 * math.pi / L,
                      "step": float(dx),
-                     "ok": bool(dev.max() <= n_sigma
-                                and abs(x[first] - 2 * math.pi / L) <= 2 * dx)})
+                     "ok": bool(dev.max() <= n_sigma and (math.isnan(zero) or
+                                                          abs(zero - 2 * math.pi / L) <= 2 * dx))})
     return rows
 
 
