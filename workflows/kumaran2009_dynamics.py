@@ -30,7 +30,8 @@ Protocol (default, the paper's): FCC start, 2×10⁴ collisions per particle of 
 a production run of 2×10⁴ collisions per particle (at least ``min_span`` strain units so the
 densest points still diffuse over several 1/γ̇), written as an H5MD trajectory of ~1000–2000
 equally spaced frames (MSD and F_s), or (VACF) of ``vacf_windows`` windows, each twice the
-longest lag (1.5/γ̇ sheared, 10 d/√T at equilibrium), frames a third of a collision time apart.  The production's frame interval comes from the collision rate measured at
+longest lag (1.5/γ̇ sheared, 10 d/√T at equilibrium; at most 2500 frames, which shortens the
+lags of the dense elastic points), frames a third of a collision time apart.  The production's frame interval comes from the collision rate measured at
 the end of the equilibration.  ``--quick``: 1500 + 1500 collisions per particle, three φ per
 family and short VACF runs — a few minutes with the same outputs (short-run estimates).
 
@@ -98,12 +99,12 @@ def protocol(quick: bool) -> dict[str, Any]:
     if quick:
         return dict(name="quick", equilibrate=1500.0, produce=1500.0, min_span=8.0,
                     d_frames=800, isf_frames=1200, vacf_windows=3,
-                    vacf_lag={"sheared": 1.0, "eq": 5.0}, n_blocks=10,
+                    vacf_lag={"sheared": 1.0, "eq": 5.0}, vacf_window_max=1000, n_blocks=10,
                     phi=[0.45, 0.52, 0.56], elastic_phi=[0.20, 0.45],
                     vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1)
     return dict(name="paper", equilibrate=2e4, produce=2e4, min_span=20.0,
                 d_frames=1000, isf_frames=2000, vacf_windows=4,
-                vacf_lag={"sheared": 1.5, "eq": 10.0}, n_blocks=20,
+                vacf_lag={"sheared": 1.5, "eq": 10.0}, vacf_window_max=2500, n_blocks=20,
                 phi=[0.40, 0.44, 0.48, 0.50, 0.52, 0.54, 0.56, 0.58, 0.60, 0.62],
                 elastic_phi=[0.20, 0.40, 0.45, 0.48],
                 vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1)
@@ -235,7 +236,8 @@ def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -
     else:  # VACF windows of twice the longest lag, frames a third of a collision time apart
         frame_dt = 1.0 / (3.0 * rate)
         lag = pr["vacf_lag"]["sheared" if p.shear_rate > 0 else "eq"] * unit
-        frames = pr["vacf_windows"] * int(math.ceil(2 * lag / frame_dt))
+        frames = pr["vacf_windows"] * min(int(math.ceil(2 * lag / frame_dt)),
+                                          pr.get("vacf_window_max", 10 ** 9))
         produce = (frames + 0.5) * frame_dt * rate
     snap = sim.snapshot()
     prod = _CappedSimulation(_scene(p, pr, equilibrate=0.0, produce=produce, n_blocks=pr["n_blocks"]),
