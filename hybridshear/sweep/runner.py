@@ -138,13 +138,6 @@ class WorkerWatch:
     def check(self) -> None:
         now = time.monotonic()
         n = self.alive()
-        if os.environ.get("HYBRIDSHEAR_SWEEP_DEBUG"):
-            cl = self.cluster
-            st = {k: (str(getattr(w, "status", "?")), getattr(w, "worker_address", None))
-                  for k, w in (cl.workers.items() if cl is not None else ())}
-            with open(os.environ["HYBRIDSHEAR_SWEEP_DEBUG"], "a") as fh:
-                print(f"{now:.1f} alive={n} spec={len(cl.worker_spec) if cl else '-'} "
-                      f"nannies={st} short_since={self._short_since}", file=fh)
         short = n < self.wanted if self.cluster is not None else n == 0
         if not short:
             self._short_since = None
