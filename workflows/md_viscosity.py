@@ -56,7 +56,9 @@ N_SIGMA = 3.0
 DELTA_POINT = (0.8, 0.1)
 DELTAS = (1.0, 0.3, 0.1)
 #: the box-size study at the drive-interval state point: N and replicas
-SIZES = ((108, 24), (256, 24), (500, 24), (1372, 8))
+SIZES = ((108, 48), (256, 24), (500, 24), (1372, 8))
+#: the state points of the box-size study
+SIZE_POINTS = ((0.8, 0.1), (0.8, 0.2))
 #: MD replicas per state point: where the comparison is asserted (φ ≤ PHI_ENSKOG), elsewhere
 REPLICAS_ENSKOG = 24
 REPLICAS_GAP = 12
@@ -178,32 +180,110 @@ def delta_study(out: Path, replicas: int, n: int, log=print) -> list[dict]:
 
 
 def size_study(out: Path, delta: float, log=print) -> list[dict]:
-    """η* against N at the drive-interval state point (the inelastic excess over Enskog, if it
-    comes from long-wavelength velocity correlations, grows with the box)."""
-    alpha, phi = DELTA_POINT
-    rows = [md_point(out, alpha, phi, delta, reps, n, log) for n, reps in SIZES]
+    """η* against N at :data:`SIZE_POINTS`: the stability margin R of the box's slowest transverse
+    mode falls as N^(−2/3); if the excess over Enskog comes from those collective modes, it grows
+    with the box and vanishes in boxes with R well above 1."""
+    rows = []
+    for alpha, phi in SIZE_POINTS:
+        for n, reps in SIZES:
+            r = md_point(out, alpha, phi, delta, reps, n, log)
+            r["stability_R"] = stability_margin(alpha, phi, n)
+            rows.append(r)
     with open(out / "box_size.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["alpha", "phi", "delta", "n_particles", "replicas", "eta_total", "err_total",
-                    "eta_kinetic", "err_kinetic", "eta_collisional", "err_collisional", "cpu_s"])
+        w.writerow(["alpha", "phi", "delta", "n_particles", "stability_R", "replicas", "eta_total",
+                    "err_total", "eta_kinetic", "err_kinetic", "eta_collisional",
+                    "err_collisional", "cpu_s"])
         for r in rows:
-            w.writerow([alpha, phi, delta, r["n"], r["replicas"], f"{r['total']:.5f}",
-                        f"{r['total_err']:.5f}", f"{r['kinetic']:.5f}", f"{r['kinetic_err']:.5f}",
+            w.writerow([r["alpha"], r["phi"], delta, r["n"], f"{r['stability_R']:.3f}",
+                        r["replicas"], f"{r['total']:.5f}", f"{r['total_err']:.5f}",
+                        f"{r['kinetic']:.5f}", f"{r['kinetic_err']:.5f}",
                         f"{r['collisional']:.5f}", f"{r['collisional_err']:.5f}",
                         f"{r['cpu_s']:.1f}"])
     return rows
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def stability_margin(alpha: float, phi: float, n_particles: int) -> float:
+    """R = ν k²/(ζ/2) of the slowest transverse mode of the box (k = 2π/L, ν = η_NS/(n m), theory
+    values): under the global rescaling a shear mode grows at ζ/2 and is damped at ν k², so R < 1
+    means the uniform driven state is linearly unstable in this box (the shear instability of the
+    homogeneous cooling state; the imposed a* ≪ ζ* of the window barely changes it).
+    R = 2 η_NS* k² / (ζ0* (16/5)² π n²) in the units of ν0."""
+    from hybridshear.theory import zeta0_star
+    if alpha >= 1.0:
+        return math.inf
+    nd = 6.0 * phi / math.pi
+    k = 2.0 * math.pi / (n_particles / nd) ** (1.0 / 3.0)
+    eta_ns = float(eta_star(alpha, phi, "bgk").total)
+    return 2.0 * eta_ns * k * k / (float(zeta0_star(alpha, phi)) * 3.2 ** 2 * math.pi * nd * nd)
+
+
+def transverse_modes(sim) -> float:
+    """Mean energy of the six slowest transverse modes of the box over its equipartition value:
+    |Σ_j V_a,j exp(i k·r_j)|²/(N T) with k = 2π/L along one axis and a ⊥ k (1 for uncorrelated
+    velocities).  The global rescaling amplifies these collective modes at the rate ζ/2 while
+    viscosity damps them at ν k²: above 1 they carry velocity correlations that Enskog neglects."""
+    snap = sim.snapshot()
+    r, v = snap["position"], snap["velocity"].copy()
+    v[:, 0] -= sim.scene.shear_rate * r[:, 1]
+    n = len(v)
+    t = float(np.sum(v * v)) / (3 * n)
+    box = sim.box
+    vals = []
+    for k_axis in range(3):
+        ph = np.exp(2j * math.pi * r[:, k_axis] / box[k_axis])
+        for a in range(3):
+            if a != k_axis:
+                vals.append(abs(np.sum(v[:, a] * ph)) ** 2 / (n * t))
+    return float(np.mean(vals))
+
+
+def mode_study(out: Path, n: int = 500, seed: int = 1, every: int = 20, log=print) -> list[dict]:
+    """One driven run per (α, φ) of the table that records :func:`transverse_modes` every
+    ``every`` rows; the window mean goes to ``modes.csv`` (a diagnostic, not cached)."""
+    from hybridshear.edmd.drive import DrivenRun
+    rows = []
+    for alpha, phi in [(a, p) for a in ALPHAS for p in PHIS] + [CONTROL]:
+        scene = EDMDScene(phi=phi, e_n=alpha, n_particles=n, drive="antidrag",
+                          drive_interval=DELTA_MAIN, equilibrate=MELT, seed=seed)
+        sim = Simulation(scene)
+        run = DrivenRun(sim)
+        run.melt_and_reset()
+        modes = []
+        while sim.status == "ok":
+            row = run.step_row()
+            if row[4] <= scene.lambda_window and len(run.rows) % every == 0:
+                modes.append(transverse_modes(sim))
+            if row[4] <= scene.lambda_end:
+                break
+        m = np.array(modes)
+        res = {"alpha": alpha, "phi": phi, "n": n, "samples": len(m),
+               "mode_ratio": float(m.mean()),
+               "mode_ratio_err": float(m.std(ddof=1) / math.sqrt(len(m))),
+               "eta_star": run.estimate("eta_star")[0], "Q6": run.estimate("Q6")[0],
+               "q6": run.estimate("q6")[0]}
+        log(f"  modes alpha={alpha} phi={phi}: transverse-mode energy / equipartition = "
+            f"{res['mode_ratio']:.2f} ± {res['mode_ratio_err']:.2f}, Q6 = {res['Q6']:.3f}, "
+            f"q6 = {res['q6']:.3f}")
+        rows.append(res)
+    with open(out / "modes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return rows
+
+
+def plot(rows: list[dict], srows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
     ph = np.linspace(0.0, 0.52, 200)
-    for alpha, col in zip(ALPHAS, ("C0", "C3")):
+    colours = {0.9: "C0", 0.8: "C3", 1.0: "k"}
+    for alpha in sorted({r["alpha"] for r in rows}, reverse=True):
+        col = colours.get(alpha, "C2")
         rs = [r for r in rows if r["alpha"] == alpha]
-        if not rs:
-            continue
         ax[0].plot(ph, eta_star(alpha, ph, "antidrag").total, color=col, lw=1,
                    label=f"Sonine theory α={alpha}")
         x = np.array([r["phi"] for r in rs])
@@ -219,13 +299,31 @@ def plot(rows: list[dict], path: Path) -> None:
     ax[0].set_xlabel("φ")
     ax[0].set_ylabel("η*  (ν0 without χ)")
     ax[0].legend(fontsize=7)
-    ax[1].axhline(1.0, color="k", lw=0.8)
-    ax[1].axhspan(1 - ENSKOG_REL_ERROR, 1 + ENSKOG_REL_ERROR, color="0.9",
+    for a in ax[1:]:
+        a.axhline(1.0, color="k", lw=0.8)
+        a.axhspan(1 - ENSKOG_REL_ERROR, 1 + ENSKOG_REL_ERROR, color="0.9",
                   label=f"±{ENSKOG_REL_ERROR:.0%} (Enskog's expected error)")
+        a.set_ylabel("η*_MD / η*_DSMC")
     ax[1].axvline(PHI_ENSKOG + 0.05, color="0.5", ls=":", lw=1)
-    ax[1].set_xlabel("φ")
-    ax[1].set_ylabel("η*_MD / η*_DSMC")
+    ax[1].set_xlabel("φ  (N = 500)")
     ax[1].legend(fontsize=7)
+    dsmc_of = {(r["alpha"], r["phi"]): r["dsmc"] for r in rows}
+    for (alpha, phi), mk in zip(SIZE_POINTS, ("o", "s")):
+        ss = [r for r in srows if (r["alpha"], r["phi"]) == (alpha, phi)]
+        ds = dsmc_of.get((alpha, phi))
+        if not ss or not ds:
+            continue
+        ax[2].errorbar([r["stability_R"] for r in ss], [r["total"] / ds for r in ss],
+                       [r["total_err"] / ds for r in ss], fmt=mk + "-", ms=4,
+                       label=f"α={alpha}, φ={phi}: N = " + ", ".join(str(r["n"]) for r in ss))
+    ax[2].axvline(1.0, color="C3", ls="--", lw=0.8)
+    ax[2].set_xscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ax[2].set_xticks([0.5, 1, 2, 3, 4, 6])
+    ax[2].xaxis.set_major_formatter(ScalarFormatter())
+    ax[2].xaxis.set_minor_formatter(NullFormatter())
+    ax[2].set_xlabel("R = ν k²/(ζ/2) of the box's slowest transverse mode")
+    ax[2].legend(fontsize=7)
     fig.suptitle("driven USF (anti-drag): shear viscosity by EDMD, Enskog DSMC and Sonine theory",
                  fontsize=10)
     fig.tight_layout()
@@ -242,6 +340,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only-delta", action="store_true", help="only the drive-interval study")
     ap.add_argument("--phi", type=str, default=None, help="comma-separated φ subset")
     ap.add_argument("--alpha", type=str, default=None, help="comma-separated α subset")
+    ap.add_argument("--modes", action="store_true",
+                    help="also the transverse-mode diagnostic (one run per point, modes.csv)")
     ns = ap.parse_args(argv)
     out = ns.out
     out.mkdir(parents=True, exist_ok=True)
@@ -270,6 +370,7 @@ def main(argv=None) -> int:
         ds = dsmc_point(out, alpha, phi, n_dsmc)
         th = eta_star(alpha, phi, "antidrag")
         row = {"alpha": alpha, "phi": phi, "n_md": n_md, "replicas": md["replicas"],
+               "stability_R": stability_margin(alpha, phi, n_md),
                "delta": DELTA_MAIN, "md_cpu_s": md["cpu_s"], "a_star_md": md["a_star"],
                "a_star_dsmc": ds["a_star"], "zeta_md": md["zeta_star"],
                "zeta_dsmc": ds["zeta_star"], "nu_md": md["nu_over_nuM"],
@@ -286,16 +387,38 @@ def main(argv=None) -> int:
                             "pass": v["pass"]})
         rows.append(row)
     srows = [] if (ns.quick or ns.alpha or ns.phi) else size_study(out, DELTA_MAIN)
+    if ns.modes:
+        mode_study(out, n_md)
     with open(out / "eta_md.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    plot(rows, out / "eta_md.png")
+    plot(rows, srows, out / "eta_md.png")
     write_report(out / "report.md", rows, drows, srows, dreps, n_md, n_dsmc, ns.quick)
     print(f"done ({time.process_time() - t_start:.0f} CPU s in this process); wrote "
           f"{out}/eta_md.csv, eta_md.png, report.md, drive_interval.csv")
     return 0
+
+
+#: the interpretation paragraph of the full run's report
+READING = (
+    "How to read it (full run): the MD drive rescales every peculiar velocity V = v − γ̇ y x̂ by "
+    "one factor, so it amplifies collective flow (the box's transverse modes) at the rate ζ/2 "
+    "exactly as it amplifies the thermal motion, while the Enskog DSMC is homogeneous by "
+    "construction.  Where the viscous damping ν k² of the slowest mode of the box is not well above "
+    "ζ/2 (R not ≫ 1) the MD state carries collective velocity correlations (mode energy above "
+    "equipartition) that add kinetic stress; at R ≲ 1 it is the shear instability of the cooling "
+    "state and the run-to-run scatter of η*_k becomes large.  The box-size table tests this: at "
+    "fixed (α, φ) the excess over DSMC grows as the box grows (R falls as N^(−2/3)).  The elastic "
+    "control (α = 1, no drive at work) and α = 0.9 at φ ≤ 0.4 agree with the DSMC to a few per "
+    "cent; at φ = 0.5 MD exceeds Enskog by ~50 % at α = 0.9 (in the collisional part), the known "
+    "failure of molecular chaos in the dense fluid.  At α = 0.8, φ ≥ 0.3 (R < 1) the MD numbers are "
+    "not the viscosity of a uniform state: the mode energy is 20–36 times equipartition, T then "
+    "includes collective flow and ζ* falls 20–40 % below Enskog's; their agreement or not with the "
+    "DSMC there (e.g. +1.6 % at φ = 0.5) is incidental.  Even in small boxes (R ≈ 3–6) MD stays "
+    "4–7 % above Enskog at α = 0.8 (box-size table), the velocity correlations that molecular "
+    "chaos neglects.")
 
 
 def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> None:
@@ -317,9 +440,21 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
              f"|MD − DSMC| ≤ {N_SIGMA:g} σ_comb + {ENSKOG_REL_ERROR:.0%} × DSMC (Enskog's own "
              "expected error); above, the gap is reported, not asserted.",
              "",
+             "R = ν k²/(ζ/2) of the box's slowest transverse mode (theory values, "
+             "`stability_margin`): the global rescaling amplifies collective flow at ζ/2, "
+             "viscosity damps it at ν k²; R < 1 is the shear instability of the cooling state in "
+             "this box.  modes: energy of those six modes over equipartition in the window "
+             "(one run, `--modes`; 1 for uncorrelated velocities).",
+             "",
              "| α | φ | replicas | η* MD | η* DSMC | η* theory | MD−DSMC | in σ | verdict | η*_k MD | η*_k DSMC "
-             "| η*_c MD | η*_c DSMC | ζ* MD | ζ* DSMC |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| η*_c MD | η*_c DSMC | ζ* MD | ζ* DSMC | R | modes |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    modes = {}
+    if (path.parent / "modes.csv").exists():
+        with open(path.parent / "modes.csv") as fh:
+            for m in csv.DictReader(fh):
+                modes[(float(m["alpha"]), float(m["phi"]))] = (f"{float(m['mode_ratio']):.2f} ± "
+                                                               f"{float(m['mode_ratio_err']):.2f}")
     for r in rows:
         ver = ("reported" if not r["asserted"] else ("pass" if r["pass"] else "**FAIL**")
                + f" (tol {r['tolerance']:.3g})")
@@ -329,7 +464,8 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
             f"{r['dev_sigma']:+.1f} | {ver} | {r['k_md']:.3f} ± {r['k_md_err']:.3f} | "
             f"{r['k_dsmc']:.3f} ± {r['k_dsmc_err']:.3f} | {r['c_md']:.3f} ± {r['c_md_err']:.3f} | "
             f"{r['c_dsmc']:.3f} ± {r['c_dsmc_err']:.3f} | {r['zeta_md']:.4f} | "
-            f"{r['zeta_dsmc']:.4f} |")
+            f"{r['zeta_dsmc']:.4f} | {r['stability_R']:.2f} | "
+            f"{modes.get((r['alpha'], r['phi']), '')} |")
     lines += ["", f"## Drive interval (α = {a}, φ = {p}, N = {n_md}, {dreps} replicas each)", "",
               "| Δ (collisions/particle) | η* | η*_k | η*_c | ζ* | CPU s (all replicas) |",
               "|---|---|---|---|---|---|"]
@@ -345,15 +481,27 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
                      f"{r['total'] - ref['total']:+.4f} ± {s:.4f} "
                      f"({(r['total'] - ref['total']) / s:+.1f} σ)")
     if srows:
-        dsr = [r for r in rows if (r["alpha"], r["phi"]) == DELTA_POINT]
-        lines += ["", f"## Box size (α = {a}, φ = {p}, Δ = {DELTA_MAIN:g})", "",
-                  "| N | replicas | η* | η*_k | η*_c |" + (" η*/η*_DSMC |" if dsr else ""),
-                  "|---|---|---|---|---|" + ("---|" if dsr else "")]
+        dsmc_of = {(r["alpha"], r["phi"]): r["dsmc"] for r in rows}
+        lines += ["", f"## Box size (Δ = {DELTA_MAIN:g})", "",
+                  "| α | φ | N | R | replicas | η* | η*_k | η*_c | η*/η*_DSMC |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in srows:
-            extra = f" {r['total'] / dsr[0]['dsmc']:.4f} |" if dsr else ""
-            lines.append(f"| {r['n']} | {r['replicas']} | {r['total']:.4f} ± {r['total_err']:.4f} | "
+            ds = dsmc_of.get((r["alpha"], r["phi"]))
+            ratio = f"{r['total'] / ds:.4f} ± {r['total_err'] / ds:.4f}" if ds else ""
+            lines.append(f"| {r['alpha']} | {r['phi']} | {r['n']} | {r['stability_R']:.2f} | "
+                         f"{r['replicas']} | {r['total']:.4f} ± {r['total_err']:.4f} | "
                          f"{r['kinetic']:.4f} ± {r['kinetic_err']:.4f} | "
-                         f"{r['collisional']:.4f} ± {r['collisional_err']:.4f} |{extra}")
+                         f"{r['collisional']:.4f} ± {r['collisional_err']:.4f} | {ratio} |")
+    asserted = [r for r in rows if r["asserted"]]
+    fails = [r for r in asserted if not r["pass"]]
+    lines += ["", "## Summary", "",
+              f"Asserted points (φ ≤ {PHI_ENSKOG}): {len(asserted) - len(fails)} of {len(asserted)} "
+              "within tolerance" + (": failing " + ", ".join(
+                  f"α = {r['alpha']}, φ = {r['phi']} ({r['dev_rel']:+.1%}, R = "
+                  f"{r['stability_R']:.2f})" for r in fails) if fails else "") + ".",
+              ""]
+    if not quick:
+        lines += [READING, ""]
     lines += ["", "Files: `eta_md.csv` (all columns), `eta_md.png`, `drive_interval.csv`, "
               "`box_size.csv`, `points/` (every run's result document).", ""]
     path.write_text("\n".join(lines))

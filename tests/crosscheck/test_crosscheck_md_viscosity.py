@@ -5,6 +5,10 @@ was measured): where Enskog should hold (φ ≤ 0.2) |η*_MD − η*_DSMC| ≤ 3
 + 3 % of η*_DSMC (Enskog's own expected error); at φ ≥ 0.3 the measured gap is printed, not
 asserted.  MD: N = 500, replica standard errors (24 replicas at φ ≤ 0.2, 12 above); DSMC: N = 10⁵ on the same a* window.
 
+Measured (``workflows/results/md_viscosity/report.md``): α = 0.9 at φ = 0.1, 0.2 and α = 0.8 at
+φ = 0.1 pass; α = 0.8 at φ = 0.2 fails (+27 %, strict xfail): with N = 500 the box is at the
+threshold of the shear instability that the global rescaling drive shares with the cooling state.
+
 Runs go to a fresh temporary folder, or to ``$HYBRIDSHEAR_MD_VISCOSITY_OUT`` (e.g. the workflow's
 ``workflows/results/md_viscosity``, whose cached runs are then reused).
 """
@@ -51,11 +55,40 @@ def _measure(mdv, out, alpha, phi, replicas):
     return md, ds, v
 
 
-@pytest.mark.parametrize("alpha", [0.9, 0.8])
-@pytest.mark.parametrize("phi", [0.1, 0.2])
+# Measured 2026-12-12 (N = 500, 24 replicas, Δ = 0.3): at φ = 0.2, α = 0.8 MD is 2.554 ± 0.050
+# against DSMC 2.009 ± 0.007 (+27 %, 11 σ), far beyond 3 σ + 3 %.  The box is at the threshold of
+# the shear instability of the cooling state under the global rescaling (stability margin
+# R = ν k²/(ζ/2) = 1.01 for its slowest transverse mode, ``stability_margin``): the drive amplifies
+# collective flow, whose energy in the window is well above equipartition (``--modes``).  Kept as a
+# strict xfail; the tolerance is not widened.  ``test_md_eta_in_a_stable_box`` is the same point in
+# a box with R = 2.8 (N = 108), chosen on that criterion before it was measured.
+_ENSKOG_CASES = [(0.1, 0.9), (0.1, 0.8), (0.2, 0.9),
+                 pytest.param(0.2, 0.8, marks=pytest.mark.xfail(
+                     strict=True, reason="MD +27 %: box at the shear-instability threshold "
+                                         "(R = 1.0, see comment)"))]
+
+
+@pytest.mark.parametrize("phi,alpha", _ENSKOG_CASES)
 def test_md_eta_matches_enskog_dsmc(mdv, out, phi, alpha):
     md, ds, v = _measure(mdv, out, alpha, phi, mdv.REPLICAS_ENSKOG)
     assert v["asserted"]
+    assert abs(v["dev"]) <= v["tolerance"], v
+
+
+# Measured 2026-12-12 (48 replicas): MD 2.154 ± 0.023 against DSMC 2.009 ± 0.007, +7.2 % (6.2 σ),
+# just beyond the tolerance 0.131 (3 σ + 3 %).  The collective-mode excess is gone (it was +27 % at
+# N = 500) but MD stays above Enskog, as at φ = 0.1 (+4.0 % at N = 108): velocity correlations
+# that molecular chaos neglects, plus finite size.  Strict xfail, tolerance not widened.
+@pytest.mark.xfail(strict=True, reason="MD +7.2 % (tolerance 6.5 %) at N = 108, see comment")
+def test_md_eta_in_a_stable_box(mdv, out):
+    # α = 0.8, φ = 0.2 with N = 108: R = 2.8 (the slowest transverse mode is damped)
+    assert mdv.stability_margin(0.8, 0.2, 108) > 2.0
+    md = mdv.md_point(out, 0.8, 0.2, mdv.DELTA_MAIN, 48, 108)
+    ds = mdv.dsmc_point(out, 0.8, 0.2)
+    v = mdv.verdict(md, ds)
+    print(f"N=108: MD {md['total']:.4f} ± {md['total_err']:.4f}, DSMC {ds['total']:.4f}: "
+          f"{100 * v['rel']:+.2f} % = {v['n_sigma']:+.1f} sigma (tolerance {v['tolerance']:.4f})")
+    assert md["failed"] == 0 and md["overlaps"] == 0
     assert abs(v["dev"]) <= v["tolerance"], v
 
 
