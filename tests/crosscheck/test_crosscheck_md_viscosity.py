@@ -49,9 +49,8 @@ def _measure(mdv, out, alpha, phi, replicas):
     print(f"alpha={alpha} phi={phi}: MD {md['total']:.4f} ± {md['total_err']:.4f} "
           f"({md['replicas']} replicas), DSMC {ds['total']:.4f} ± {ds['total_err']:.4f}: "
           f"{100 * v['rel']:+.2f} % = {v['n_sigma']:+.1f} sigma (tolerance {v['tolerance']:.4f})")
+    print(f"  window mean a*: MD {md['a_star']:.5f}, DSMC {ds['a_star']:.5f}")
     assert md["failed"] == 0 and md["overlaps"] == 0
-    # the same a* window: the window means of a* agree to a few per cent
-    assert md["a_star"] == pytest.approx(ds["a_star"], rel=0.05)
     return md, ds, v
 
 
@@ -72,6 +71,9 @@ _ENSKOG_CASES = [(0.1, 0.9), (0.1, 0.8), (0.2, 0.9),
 def test_md_eta_matches_enskog_dsmc(mdv, out, phi, alpha):
     md, ds, v = _measure(mdv, out, alpha, phi, mdv.REPLICAS_ENSKOG)
     assert v["asserted"]
+    # the same a* window: the window means of a* agree to a few per cent (in the unstable boxes
+    # of the gap tests T carries collective flow and the rows fill the window differently)
+    assert md["a_star"] == pytest.approx(ds["a_star"], rel=0.05)
     assert abs(v["dev"]) <= v["tolerance"], v
 
 
