@@ -35,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
 SERIES_COLUMNS = ("collisions", "time", "T", "T_over_T0", "lambda_l0", "a_star",
                   "Pk_xx", "Pk_yy", "Pk_zz", "Pk_xy", "Pc_xx", "Pc_yy", "Pc_zz", "Pc_xy",
                   "eta_star_kinetic", "eta_star_collisional", "eta_star", "zeta_star",
-                  "nu_over_nuM", "Q6", "q6")
+                  "nu_over_nuM")
 #: collisions per particle in one time-series row (the DSMC's chunk is about the same)
 ROW_COLLISIONS = 0.5
 #: collisions per kernel call in the undriven melting phase
@@ -84,6 +84,7 @@ class DrivenRun:
         self.t0 = math.nan
         self.coll_start = 0
         self.melt_T = math.nan
+        self.window_acc = np.zeros(L.N_ACC)
 
     # ---------------------------------------------------------------------------- clock --
     def lambda_of(self, temperature: float) -> float:
@@ -145,6 +146,8 @@ class DrivenRun:
         row = self.row_of(acc, now)
         fed, _ = energy_budget(acc, self.scene.shear_rate)
         self.fed += fed
+        if row[4] <= self.scene.lambda_window:
+            self.window_acc += acc
         acc[:] = 0.0
         s["prof"][:] = 0.0
         sim.block_start = now
@@ -169,8 +172,7 @@ class DrivenRun:
         coll = 2.0 * (self.sim.collisions - self.coll_start) / self.n
         return np.array([coll, now, tt, tt / self.t0, self.lambda_of(tt), ast,
                          pk[0, 0], pk[1, 1], pk[2, 2], pk[0, 1], pc[0, 0], pc[1, 1], pc[2, 2],
-                         pc[0, 1], ek, ec, ek + ec, zeta, float(v["collision_rate"]) / nu_m,
-                         float(v["Q6"]), float(v["q6"])])
+                         pc[0, 1], ek, ec, ek + ec, zeta, float(v["collision_rate"]) / nu_m])
 
     def run(self, progress: bool | None = None) -> dict[str, Any]:
         """Melt, reset and drive until λ/l0 ≤ ``lambda_end``; return the result document."""
@@ -220,6 +222,15 @@ class DrivenRun:
         """Window mean of a time-series column and its block-average standard error."""
         return block_mean(self.time_series[name][self.window], self.scene.n_blocks)
 
+    def window_order(self) -> tuple[float, float]:
+        """Bond order Q6 and q6 over all collisions of the window (seed 001 eqs 3.2–3.4)."""
+        if self.window_acc[L.A_NCOLL] <= 0:
+            return math.nan, math.nan
+        sc = self.scene
+        v = block_values(self.window_acc, n=self.n, volume=self.sim.volume, phi=sc.phi,
+                         gamma=sc.shear_rate, inertia=sc.inertia, rough=False)
+        return float(v["Q6"]), float(v["q6"])
+
     @property
     def eta_star(self) -> dict[str, tuple[float, float]]:
         """Long-time η* and its kinetic and collisional parts, each (value, standard error)."""
@@ -236,7 +247,7 @@ class DrivenRun:
         nwin = int(self.window.sum()) if self.rows else 0
         if nwin >= 2:
             for k in ("eta_star", "eta_star_kinetic", "eta_star_collisional", "a_star",
-                      "lambda_l0", "zeta_star", "nu_over_nuM", "Q6", "q6"):
+                      "lambda_l0", "zeta_star", "nu_over_nuM"):
                 obs[k], err[k] = self.estimate(k)
             comps = {}
             for part, pre in (("kinetic", "Pk_"), ("collisional", "Pc_")):
@@ -246,6 +257,7 @@ class DrivenRun:
                 comps[part] = m
             comps["total"] = comps["kinetic"] + comps["collisional"]
             obs["stress_over_nT"] = {k: v.tolist() for k, v in comps.items()}
+            obs["Q6"], obs["q6"] = self.window_order()
             obs["nu_convention"] = NU_CONVENTION
             obs["kind"] = "transient"
             obs["chi"] = self.chi
