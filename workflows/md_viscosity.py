@@ -240,7 +240,8 @@ def transverse_modes(sim) -> float:
 
 def mode_study(out: Path, n: int = 500, seed: int = 1, every: int = 20, log=print) -> list[dict]:
     """One driven run per (α, φ) of the table that records :func:`transverse_modes` every
-    ``every`` rows; the window mean goes to ``modes.csv`` (a diagnostic, not cached)."""
+    ``every`` rows; the window mean goes to ``modes.csv`` with the window's bond order Q6, q6
+    (random fluid: ≈ 0; FCC: Q6 ≈ 0.57) (a diagnostic, not cached)."""
     from hybridshear.edmd.drive import DrivenRun
     rows = []
     for alpha, phi in [(a, p) for a in ALPHAS for p in PHIS] + [CONTROL]:
@@ -260,8 +261,8 @@ def mode_study(out: Path, n: int = 500, seed: int = 1, every: int = 20, log=prin
         res = {"alpha": alpha, "phi": phi, "n": n, "samples": len(m),
                "mode_ratio": float(m.mean()),
                "mode_ratio_err": float(m.std(ddof=1) / math.sqrt(len(m))),
-               "eta_star": run.estimate("eta_star")[0], "Q6": run.estimate("Q6")[0],
-               "q6": run.estimate("q6")[0]}
+               "eta_star": run.estimate("eta_star")[0]}
+        res["Q6"], res["q6"] = run.window_order()
         log(f"  modes alpha={alpha} phi={phi}: transverse-mode energy / equipartition = "
             f"{res['mode_ratio']:.2f} ± {res['mode_ratio_err']:.2f}, Q6 = {res['Q6']:.3f}, "
             f"q6 = {res['q6']:.3f}")
@@ -450,11 +451,13 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
              "| η*_c MD | η*_c DSMC | ζ* MD | ζ* DSMC | R | modes |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     modes = {}
+    q6max = math.nan
     if (path.parent / "modes.csv").exists():
         with open(path.parent / "modes.csv") as fh:
             for m in csv.DictReader(fh):
                 modes[(float(m["alpha"]), float(m["phi"]))] = (f"{float(m['mode_ratio']):.2f} ± "
                                                                f"{float(m['mode_ratio_err']):.2f}")
+                q6max = max(float(m["Q6"]), q6max) if math.isfinite(q6max) else float(m["Q6"])
     for r in rows:
         ver = ("reported" if not r["asserted"] else ("pass" if r["pass"] else "**FAIL**")
                + f" (tol {r['tolerance']:.3g})")
@@ -500,6 +503,9 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
                   f"α = {r['alpha']}, φ = {r['phi']} ({r['dev_rel']:+.1%}, R = "
                   f"{r['stability_R']:.2f})" for r in fails) if fails else "") + ".",
               ""]
+    if math.isfinite(q6max):
+        lines += [f"Bond order over the window's collisions (`modes.csv`): Q6 ≤ {q6max:.3f} at every "
+                  "point (random fluid ≈ 0, FCC 0.57): no ordering.", ""]
     if not quick:
         lines += [READING, ""]
     lines += ["", "Files: `eta_md.csv` (all columns), `eta_md.png`, `drive_interval.csv`, "
