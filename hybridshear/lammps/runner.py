@@ -264,24 +264,19 @@ class LammpsRun:
         script = files.workdir / "usf_granular.lmp"
         shutil.copyfile(input_dir() / "usf_granular.lmp", script)
         args = self.command_line(files, script)
+        # always a child process: some LAMMPS error paths abort() the process they run in, which
+        # in-process would take the caller (a sweep worker, a test session) down with it
+        cmd = [str(_loader.lmp_binary())] + args
         if self.mpi:
-            cmd = [str(_loader.mpiexec_binary()), "-n", str(int(self.mpi)),
-                   str(_loader.lmp_binary())] + args
-            proc = subprocess.run(cmd, env=_loader.child_env(), cwd=files.workdir,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            if proc.returncode != 0:
-                err = _log_info(files.log).get("error")
-                tail = (proc.stdout or "").strip().splitlines()[-1:] or [""]
-                return err or f"mpiexec exited with code {proc.returncode}: {tail[0]}"
-            return None
-        lmp = _loader.lammps_instance(args[2:])  # -in is given as file() below
-        try:
-            lmp.file(args[1])
-        except Exception as exc:  # LAMMPS errors arrive as plain Exception
-            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            return _log_info(files.log).get("error") or msg
-        finally:
-            lmp.close()
+            cmd = [str(_loader.mpiexec_binary()), "-n", str(int(self.mpi))] + cmd
+        proc = subprocess.run(cmd, env=_loader.child_env(), cwd=files.workdir,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if proc.returncode != 0:
+            err = _log_info(files.log).get("error")
+            tail = (proc.stdout or "").strip().splitlines()[-1:] or [""]
+            how = (f"killed by signal {-proc.returncode}" if proc.returncode < 0
+                   else f"exited with code {proc.returncode}")
+            return err or f"LAMMPS {how}: {tail[0]}"
         return None
 
     def run(self) -> dict[str, Any]:
