@@ -5,13 +5,14 @@ from pathlib import Path
 
 import pytest
 
-_PATH = Path(__file__).resolve().parents[2] / "workflows" / "crosscheck.py"
+_WORKFLOWS = Path(__file__).resolve().parents[2] / "workflows"
 
 
-def _load():
-    name = "hybridshear_workflow_crosscheck"
+def load_workflow(stem: str):
+    """``workflows/<stem>.py`` as a module (loaded once per session)."""
+    name = f"hybridshear_workflow_{stem}"
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, _PATH)
+        spec = importlib.util.spec_from_file_location(name, _WORKFLOWS / f"{stem}.py")
         mod = importlib.util.module_from_spec(spec)
         sys.modules[name] = mod
         spec.loader.exec_module(mod)
@@ -19,6 +20,12 @@ def _load():
 
 
 @pytest.fixture(scope="session")
+def workflow():
+    """The loader of ``workflows/<stem>.py`` modules."""
+    return load_workflow
+
+
+@pytest.fixture(scope="session")
 def crosscheck():
     """The ``workflows/crosscheck.py`` module."""
-    return _load()
+    return load_workflow("crosscheck")

@@ -12,28 +12,17 @@ threshold of the shear instability that the global rescaling drive shares with t
 Runs go to a fresh temporary folder, or to ``$HYBRIDSHEAR_MD_VISCOSITY_OUT`` (e.g. the workflow's
 ``workflows/results/md_viscosity``, whose cached runs are then reused).
 """
-import importlib.util
 import math
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
 pytestmark = pytest.mark.slow
 
-_PATH = Path(__file__).resolve().parents[2] / "workflows" / "md_viscosity.py"
-
-
 @pytest.fixture(scope="module")
-def mdv():
-    name = "hybridshear_workflow_md_viscosity"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, _PATH)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
+def mdv(workflow):
+    return workflow("md_viscosity")
 
 
 @pytest.fixture(scope="module")
