@@ -30,6 +30,7 @@ from hybridshear.dsmc.scene import DSMCScene, default_window
 from hybridshear.dsmc.simulation import DSMCSimulation
 from hybridshear.dsmc.thresholds import ratio_with_error, threshold_from_ratios
 from hybridshear.io.result import read_result, write_result
+from hybridshear.io.rows import write_rows
 from hybridshear.theory import chi_cs, eta0_star, eta_star, thresholds
 from hybridshear.theory.distribution import r_even as sonine_r_even
 
@@ -127,11 +128,7 @@ def main(argv=None) -> int:
             row[f"dev_{part}"] = v / t - 1.0 if t else math.nan
             row[f"sigmas_{part}"] = (v - t) / e if e else math.nan
         rows.append(row)
-    with open(out / "eta_star.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(out / "eta_star.csv", rows)
 
     # --- thresholds -------------------------------------------------------------------------
     rng = np.random.default_rng(ns.seed)
@@ -151,12 +148,7 @@ def main(argv=None) -> int:
                               "theory_phi0": th[part], "dsmc_phi0": r0, "dsmc_err": e0,
                               "ratios": ";".join(f"{p}:{r[0]:.4f}±{r[1]:.4f}"
                                                  for p, r in zip(use, rr))})
-    with open(out / "thresholds.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(trows[0]))
-        w.writeheader()
-        for r in trows:
-            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else ("none" if v is None else v))
-                        for k, v in r.items()})
+    write_rows(out / "thresholds.csv", trows, "{:.4f}", none="none")
 
     # --- time series and marginals at φ = 0.2, α = 0.8 ----------------------------------------
     series = {}

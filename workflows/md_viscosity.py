@@ -39,6 +39,7 @@ from hybridshear.dsmc.simulation import DSMCSimulation
 from hybridshear.edmd.scene import EDMDScene
 from hybridshear.edmd.simulation import Simulation
 from hybridshear.io.result import read_result, write_result
+from hybridshear.io.rows import write_rows
 from hybridshear.theory import eta_star
 
 ALPHAS = (0.9, 0.8)
@@ -267,11 +268,7 @@ def mode_study(out: Path, n: int = 500, seed: int = 1, every: int = 20, log=prin
             f"{res['mode_ratio']:.2f} ± {res['mode_ratio_err']:.2f}, Q6 = {res['Q6']:.3f}, "
             f"q6 = {res['q6']:.3f}")
         rows.append(res)
-    with open(out / "modes.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(out / "modes.csv", rows, "{:.5g}")
     return rows
 
 
@@ -390,11 +387,7 @@ def main(argv=None) -> int:
     srows = [] if (ns.quick or ns.alpha or ns.phi) else size_study(out, DELTA_MAIN)
     if ns.modes:
         mode_study(out, n_md)
-    with open(out / "eta_md.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(out / "eta_md.csv", rows)
     plot(rows, srows, out / "eta_md.png")
     write_report(out / "report.md", rows, drows, srows, dreps, n_md, n_dsmc, ns.quick)
     print(f"done ({time.process_time() - t_start:.0f} CPU s in this process); wrote "
