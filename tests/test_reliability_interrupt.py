@@ -110,34 +110,33 @@ def _same_frames(h5a: Path, h5b: Path) -> None:
                                       fb["observables/lees_edwards_offset/value"][:])
 
 
-@pytest.mark.parametrize("e_t,h5md,seed", [(0.6, True, 11)])
-def test_kill9_at_random_moments_then_resume_bit_identical(tmp_path, e_t, h5md, seed):
-    # (smooth spheres: tests/test_edmd_command.py; many kills, smooth and rough: -m slow)
-    scene = {**ARGS, "e_t": e_t, "produce": 600}
+def _kill_resume_matches_reference(tmp_path, scene, h5md, seed, max_kills):
+    """Kill and resume ``scene`` up to ``max_kills`` times; the result (and frames) equal an
+    uninterrupted run's and nothing partial is left behind."""
     ref = _reference(scene, tmp_path, h5md)
     folder = tmp_path / "run"
     folder.mkdir()
-    r = kill_and_resume(scene, folder, np.random.default_rng(seed), max_kills=2, h5md=h5md,
-                        window=3.0)
+    r = kill_and_resume(scene, folder, np.random.default_rng(seed), max_kills=max_kills,
+                        h5md=h5md, window=3.0)
     _same(r["doc"], ref)
     if h5md:
         _same_frames(r["h5"], tmp_path / "ref.h5")
     assert not _leftovers(folder)
+    return r
+
+
+@pytest.mark.parametrize("e_t,h5md,seed", [(0.6, True, 11)])
+def test_kill9_at_random_moments_then_resume_bit_identical(tmp_path, e_t, h5md, seed):
+    # (smooth spheres: tests/test_edmd_command.py; many kills, smooth and rough: -m slow)
+    _kill_resume_matches_reference(tmp_path, {**ARGS, "e_t": e_t, "produce": 600}, h5md, seed, 2)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("e_t,h5md,seed", [(-1.0, True, 21), (1.0, False, 22), (0.3, True, 23),
                                            (-1.0, False, 24)])
 def test_many_random_kills(tmp_path, e_t, h5md, seed):
-    scene = {**ARGS, "e_t": e_t, "produce": 3000}
-    ref = _reference(scene, tmp_path, h5md)
-    folder = tmp_path / "run"
-    folder.mkdir()
-    r = kill_and_resume(scene, folder, np.random.default_rng(seed), max_kills=15, h5md=h5md,
-                        window=3.0)
-    _same(r["doc"], ref)
-    if h5md:
-        _same_frames(r["h5"], tmp_path / "ref.h5")
+    r = _kill_resume_matches_reference(tmp_path, {**ARGS, "e_t": e_t, "produce": 3000}, h5md,
+                                       seed, 15)
     print(f"kills {r['kills']}, resumes {r['resumes']}, restarts {r['restarts']}")
 
 
