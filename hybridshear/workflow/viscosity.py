@@ -79,6 +79,20 @@ def md_run(out: Path, alpha: float, phi: float, delta: float, seed: int, n: int 
     return doc
 
 
+def usable(doc: dict) -> bool:
+    """A replica enters the replica mean unless it failed or a check doubts its value.
+
+    A replica whose only failed checks are ``decorrelation_*`` has an untrusted block error
+    but a valid mean; the replica mean's error comes from the scatter between replicas, so
+    it is used (and counted in ``error_warnings``)."""
+    if doc.get("status") == "ok":
+        return True
+    if doc.get("status") != "warning":
+        return False
+    bad = [c.get("name", "") for c in doc.get("checks") or () if c.get("passed") is False]
+    return bool(bad) and all(b.startswith("decorrelation_") for b in bad)
+
+
 def md_point(out: Path, alpha: float, phi: float, delta: float, replicas: int, n: int = 500,
              log=print) -> dict:
     """Replica mean of the MD η* (total, kinetic, collisional) with its standard error."""
@@ -86,9 +100,10 @@ def md_point(out: Path, alpha: float, phi: float, delta: float, replicas: int, n
     t0 = time.process_time()
     for seed in range(1, replicas + 1):
         docs.append(md_run(out, alpha, phi, delta, seed, n))
-    ok = [d for d in docs if d["status"] == "ok"]
+    ok = [d for d in docs if usable(d)]
     res = {"alpha": alpha, "phi": phi, "delta": delta, "n": n, "replicas": len(ok),
            "failed": len(docs) - len(ok),
+           "error_warnings": sum(d["status"] != "ok" for d in ok),
            "cpu_s": sum(d["cost"]["cpu_s"] for d in docs)}
     for part in PARTS:
         vals = np.array([d["observables"][KEYS[part]] for d in ok])
