@@ -29,11 +29,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from hybridshear.edmd import operations as ops
-from hybridshear.edmd.observables import block_values, series_columns
-from hybridshear.checks import finish
-from hybridshear.io.result import make_result
-from hybridshear.stats import block_error
-from hybridshear.theory import NU_CONVENTION, chi_cs
+from hybridshear.edmd.observables import block_values
+from hybridshear.edmd.stretches import StretchRun
+from hybridshear.theory import NU_CONVENTION
 
 #: collisions per particle between two rescalings to T = 1 (T falls by ~(1 − α²)/3 in one:
 #: the time average of a stretch differs from its instantaneous values by O(10⁻⁴))
@@ -61,7 +59,7 @@ class Rescale(ops.Updater):
         self.run.stretch()
 
 
-class CoolingRun:
+class CoolingRun(StretchRun):
     """The HCS protocol of one simulation (module docstring).
 
     Attributes
@@ -72,21 +70,13 @@ class CoolingRun:
         Velocity rescalings done.
     """
 
+    SERIES_COLUMNS = SERIES_COLUMNS
+
     def __init__(self, sim) -> None:
-        self.sim = sim
-        sc = sim.scene
-        self.scene = sc
-        self.n = sc.n_particles
-        self.nd = sc.n_particles / sim.volume
-        self.chi = float(chi_cs(sc.phi))
-        self.rows: list[np.ndarray] = []
+        super().__init__(sim)
         self.starts: list[int] = []
         self.rescalings = 0
         self._start = 0
-
-    def nu0(self, temperature: float) -> float:
-        """ν0 = (16/5)√π n √T (no χ)."""
-        return 3.2 * math.sqrt(math.pi) * self.nd * math.sqrt(temperature)
 
     def stretch(self) -> None:
         """Close the stretch since the last rescaling into a row, then rescale to T = 1."""
@@ -121,54 +111,30 @@ class CoolingRun:
 
     # -------------------------------------------------------------------------- results --
     @property
-    def time_series(self) -> dict[str, np.ndarray]:
-        """The recorded stretches, one array per :data:`SERIES_COLUMNS` name."""
-        return series_columns(self.rows, SERIES_COLUMNS)
-
-    @property
     def window(self) -> np.ndarray:
         """The production stretches (starting at or after ``equilibrate``)."""
         return np.array(self.starts, dtype=np.int64) >= self.sim.plan.equilibrate
-
-    def estimate(self, name: str) -> tuple[float, float]:
-        """Production mean of a column and its block-average standard error."""
-        return block_error(self.time_series[name][self.window], self.scene.n_blocks)
 
     def result(self) -> dict[str, Any]:
         """The result document of the HCS run."""
         sim, sc = self.sim, self.scene
         obs: dict[str, Any] = {}
         err: dict[str, Any] = {}
-        nwin = int(self.window.sum()) if self.rows else 0
+        nwin = self.window_rows()
         if nwin >= 2:
-            names = ["zeta_star", "cumulant", "nu_over_nu0"] + (["T_rot_over_T"] if sc.rough
-                                                                 else [])
-            for k in names:
-                obs[k], err[k] = self.estimate(k)
-            obs["kind"] = "hcs"
-            obs["nu_convention"] = NU_CONVENTION
-            obs["chi"] = self.chi
-            ts = self.time_series
-            step = max(1, len(ts["collisions"]) // 200)
-            obs["time_series"] = {k: v[::step].tolist() for k, v in ts.items()}
+            obs, err = self.estimates(["zeta_star", "cumulant", "nu_over_nu0"]
+                                      + (["T_rot_over_T"] if sc.rough else []))
+            obs.update({"kind": "hcs", "nu_convention": NU_CONVENTION, "chi": self.chi,
+                        "time_series": self.thinned_series()})
         status, reason = sim.status, sim.reason
         if status == "ok" and nwin < 2 * sc.n_blocks:
             status, reason = "failed", (f"{nwin} production stretches of {RESCALE_INTERVAL:g} "
                                         f"collisions per particle, fewer than 2 per block "
                                         f"(n_blocks={sc.n_blocks}); allowed produce >= "
                                         f"{2 * sc.n_blocks * RESCALE_INTERVAL:g}")
-        bad = sorted(k for k, x in obs.items() if isinstance(x, float) and not math.isfinite(x)
-                     and k != "T_rot_over_T")
-        if status == "ok" and bad:
-            status, reason = "failed", f"non-finite observables: {', '.join(bad)}"
-        diag = dict(sim.diagnostics)
-        diag.update({"protocol": "homogeneous cooling with velocity rescaling to T = 1",
-                     "rescale_interval": RESCALE_INTERVAL, "rescalings": self.rescalings,
-                     "window_rows": nwin, "rows": len(self.rows),
-                     "error_method": f"{sc.n_blocks} blocks of the production stretches"})
-        coll = sim.collisions
-        cost = {"wall_s": sim.wall, "cpu_s": sim.cpu, "events": sim.events,
-                "collisions": coll, "collisions_per_s": coll / sim.wall if sim.wall > 0 else None,
-                "collisions_per_particle": 2.0 * coll / self.n}
-        return finish(make_result("edmd", sc.to_dict(), obs, err, diag, cost, status=status,
-                                  reason=reason, started=sim.started))
+        diag = {"protocol": "homogeneous cooling with velocity rescaling to T = 1",
+                "rescale_interval": RESCALE_INTERVAL, "rescalings": self.rescalings,
+                "window_rows": nwin, "rows": len(self.rows),
+                "error_method": f"{sc.n_blocks} blocks of the production stretches"}
+        return self.document(obs, err, diag, status=status, reason=reason,
+                             may_be_nan=("T_rot_over_T",))

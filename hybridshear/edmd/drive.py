@@ -20,11 +20,10 @@ import numpy as np
 
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import operations as ops
-from hybridshear.edmd.observables import block_values, energy_budget, series_columns
-from hybridshear.checks import finish
-from hybridshear.io.result import make_result
+from hybridshear.edmd.observables import block_values, energy_budget
+from hybridshear.edmd.stretches import StretchRun
 from hybridshear.stats import block_error
-from hybridshear.theory import NU_CONVENTION, chi_cs
+from hybridshear.theory import NU_CONVENTION
 
 #: columns of the time series (one row per stretch of ~``ROW_COLLISIONS`` collisions per particle)
 SERIES_COLUMNS = ("collisions", "time", "T", "T_over_T0", "lambda_l0", "a_star",
@@ -76,7 +75,7 @@ class AntiDrag(ops.Updater):
             self.run.close_row()  # the stretch up to the failure
 
 
-class DrivenRun:
+class DrivenRun(StretchRun):
     """The anti-drag transient of one simulation (melt, reset to λ/l0 = lambda_start, drive).
 
     Runs on the public surface of :class:`~hybridshear.edmd.simulation.Simulation` (its run
@@ -96,16 +95,13 @@ class DrivenRun:
         Peculiar kinetic energy at the start of the driven phase (after the reset).
     """
 
+    SERIES_COLUMNS = SERIES_COLUMNS
+
     def __init__(self, sim) -> None:
-        self.sim = sim
-        sc = sim.scene
-        self.scene = sc
-        self.n = sc.n_particles
-        self.nd = sc.n_particles / sim.volume
-        self.chi = float(chi_cs(sc.phi))
+        super().__init__(sim)
+        sc = self.scene
         self.interval = max(1, int(round(sc.drive_interval * self.n / 2)))
         self.per_row = max(1, int(round(ROW_COLLISIONS / sc.drive_interval)))
-        self.rows: list[np.ndarray] = []
         self.drv = np.zeros(3)
         self.fed = 0.0
         self.energy_start = math.nan
@@ -118,10 +114,6 @@ class DrivenRun:
     def lambda_of(self, temperature: float) -> float:
         """λ/l0 = γ̇/(2π n χ √T)."""
         return self.scene.shear_rate / (2.0 * math.pi * self.nd * self.chi * math.sqrt(temperature))
-
-    def nu0(self, temperature: float) -> float:
-        """ν0 = (16/5)√π n √T (no χ)."""
-        return 3.2 * math.sqrt(math.pi) * self.nd * math.sqrt(temperature)
 
     # ------------------------------------------------------------------------------ run --
     def melt_and_reset(self, extra: Iterable[ops.Operation] = ()) -> None:
@@ -207,18 +199,9 @@ class DrivenRun:
 
     # -------------------------------------------------------------------------- results --
     @property
-    def time_series(self) -> dict[str, np.ndarray]:
-        """The recorded time series, one array per :data:`SERIES_COLUMNS` name."""
-        return series_columns(self.rows, SERIES_COLUMNS)
-
-    @property
     def window(self) -> np.ndarray:
         """The rows averaged for the long-time values: λ/l0 ≤ ``lambda_window``."""
         return self.time_series["lambda_l0"] <= self.scene.lambda_window
-
-    def estimate(self, name: str) -> tuple[float, float]:
-        """Window mean of a time-series column and its block-average standard error."""
-        return block_mean(self.time_series[name][self.window], self.scene.n_blocks)
 
     def window_order(self) -> tuple[float, float]:
         """Bond order Q6 and q6 over all collisions of the window (Kumaran 2009, eqs 3.2–3.4)."""
@@ -242,11 +225,10 @@ class DrivenRun:
         sc = self.scene
         obs: dict[str, Any] = {}
         err: dict[str, Any] = {}
-        nwin = int(self.window.sum()) if self.rows else 0
+        nwin = self.window_rows()
         if nwin >= 2:
-            for k in ("eta_star", "eta_star_kinetic", "eta_star_collisional", "a_star",
-                      "lambda_l0", "zeta_star", "nu_over_nuM"):
-                obs[k], err[k] = self.estimate(k)
+            obs, err = self.estimates(("eta_star", "eta_star_kinetic", "eta_star_collisional",
+                                       "a_star", "lambda_l0", "zeta_star", "nu_over_nuM"))
             comps = {}
             for part, pre in (("kinetic", "Pk_"), ("collisional", "Pc_")):
                 m = np.zeros((3, 3))
@@ -256,20 +238,12 @@ class DrivenRun:
             comps["total"] = comps["kinetic"] + comps["collisional"]
             obs["stress_over_nT"] = {k: v.tolist() for k, v in comps.items()}
             obs["Q6"], obs["q6"] = self.window_order()
-            obs["nu_convention"] = NU_CONVENTION
-            obs["kind"] = "transient"
-            obs["chi"] = self.chi
-            ts = self.time_series
-            step = max(1, len(ts["collisions"]) // 200)
-            obs["time_series"] = {k: v[::step].tolist() for k, v in ts.items()}
+            obs.update({"nu_convention": NU_CONVENTION, "kind": "transient", "chi": self.chi,
+                        "time_series": self.thinned_series()})
         status, reason = sim.status, sim.reason
         if status == "ok" and nwin < 2:
             status, reason = "failed", "fewer than two time-series rows in the lambda/l0 window"
-        bad = sorted(k for k, x in obs.items() if isinstance(x, float) and not math.isfinite(x))
-        if status == "ok" and bad:
-            status, reason = "failed", f"non-finite observables: {', '.join(bad)}"
-        diag = dict(sim.diagnostics)
-        diag.update({
+        diag = {
             "drive": sc.drive, "drive_interval": sc.drive_interval,
             "drive_interval_collisions": self.interval, "rescalings": int(self.drv[0]),
             "energy_injected": float(self.drv[1]), "energy_lost": float(self.drv[2]),
@@ -277,10 +251,5 @@ class DrivenRun:
             "T_melt": self.melt_T, "T_start": self.t0, "window_rows": nwin,
             "rows": len(self.rows), "error_method": f"{sc.n_blocks} blocks of the window",
             "driven_collisions_per_particle": 2.0 * (sim.collisions - self.coll_start) / self.n,
-        })
-        coll = sim.collisions
-        cost = {"wall_s": sim.wall, "cpu_s": sim.cpu, "events": sim.events,
-                "collisions": coll, "collisions_per_s": coll / sim.wall if sim.wall > 0 else None,
-                "collisions_per_particle": 2.0 * coll / self.n}
-        return finish(make_result("edmd", sc.to_dict(), obs, err, diag, cost, status=status,
-                                  reason=reason, started=sim.started))
+        }
+        return self.document(obs, err, diag, status=status, reason=reason)
