@@ -20,7 +20,6 @@ Usage: ``python workflows/dsmc_bias.py OUT [--quick]``
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -31,8 +30,7 @@ import numpy as np
 from hybridshear.dsmc.scene import DSMCScene
 from hybridshear.io.atomic import write_text_atomic
 from hybridshear.io.rows import write_rows
-from hybridshear.sweep.point import run_point
-from hybridshear.sweep.store import Store, scene_hash
+from hybridshear.workflow.protocol import run_in_store, workflow_arguments
 
 ALPHAS = (0.9, 0.8)
 PHIS = (0.1, 0.3)
@@ -105,12 +103,7 @@ def figure(path: Path, rows: list[dict], fits: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    store = Store(args.out / "store")
+    args, store = workflow_arguments(__doc__, argv, "short runs (smoke test)")
     rows = []
     cpu = 0.0
     for a in ALPHAS:
@@ -118,9 +111,7 @@ def main(argv=None) -> int:
             runs = [(dt, N_MAIN) for dt in DTS] + [(DT_DEFAULT, n) for n in N_CHECK]
             for dt, n in runs:
                 sc = scene(a, ph, dt, n if not args.quick else min(n, 5000), args.quick)
-                d = sc.to_dict()
-                s = run_point("dsmc", d, str(store.root))
-                doc = store.read(scene_hash(d))
+                s, doc = run_in_store(store, sc)
                 m = measured(doc)
                 cpu += doc["cost"]["cpu_s"]
                 rows.append({"alpha": a, "phi": ph, "dt": dt, "N": n, **m,

@@ -18,7 +18,6 @@ Usage: ``python workflows/hcs.py OUT [--quick]``
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -31,6 +30,7 @@ from hybridshear.sweep.point import run_point
 from hybridshear.sweep.store import Store, scene_hash
 from hybridshear.theory import sonine_c
 from hybridshear.theory.sonine import second_sonine
+from hybridshear.workflow.protocol import workflow_arguments
 
 ALPHAS = (0.95, 0.9, 0.8, 0.7, 0.6)
 DT_CHECK = {0.8: (0.1, 0.02), 0.7: (0.1, 0.02)}
@@ -92,12 +92,7 @@ def figure(path: Path, rows: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--quick", action="store_true", help="small N, short runs (smoke test)")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    store = Store(args.out / "store")
+    args, store = workflow_arguments(__doc__, argv, "small N, short runs (smoke test)")
     docs = {(sc.e_n, sc.dt): run(store, sc) for sc in scenes(args.quick)}
     rows, checks = [], []
     for a in ALPHAS:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -101,13 +100,8 @@ def _print_summary(doc: dict) -> None:
           f"{d['max_overlap']:.3g} d, T drift {d['T_drift_sigma']:+.1f}σ")
 
 
-def _cmd_import(ns) -> int:
-    from hybridshear.lammps.deck import DeckError, import_deck
-    try:
-        doc = import_deck(ns.import_dir)
-    except DeckError as exc:
-        raise _input_error(str(exc)) from None
-    _check_outputs(ns, ("json",))
+def _report(ns, doc) -> int:
+    """Write ``--json``, then print the failure (exit 1) or the summary and any failed checks."""
     if ns.json:
         write_result(ns.json, doc)
     if doc["status"] == "failed":
@@ -116,6 +110,16 @@ def _cmd_import(ns) -> int:
     _print_summary(doc)
     warn(doc, "hybridshear lammps")
     return 0
+
+
+def _cmd_import(ns) -> int:
+    from hybridshear.lammps.deck import DeckError, import_deck
+    try:
+        doc = import_deck(ns.import_dir)
+    except DeckError as exc:
+        raise _input_error(str(exc)) from None
+    _check_outputs(ns, ("json",))
+    return _report(ns, doc)
 
 
 def _cmd_write_deck(ns, run) -> int:
@@ -164,14 +168,7 @@ def cmd_lammps(ns) -> int:
     doc = run_scene(scene, mpi=ranks, workdir=ns.workdir, dump=ns.dump,
                     dump_strain=ns.dump_strain, progress=ns.progress,
                     restart_in=ns.restart)
-    if ns.json:
-        write_result(ns.json, doc)
-    if doc["status"] == "failed":
-        print(f"hybridshear lammps: failed: {doc['reason']}", file=sys.stderr)
-        return 1
-    _print_summary(doc)
-    warn(doc, "hybridshear lammps")
-    return 0
+    return _report(ns, doc)
 
 
 def _edmd_reference(base: LammpsScene, outdir: Path, progress: bool) -> dict:

@@ -3,16 +3,89 @@
 :func:`run_points` is the loop every point-by-point workflow shares: run each point (resumable:
 the runner skips finished points), analyse it (the analysis may be cached), and count the CPU
 time of both; the workflow then draws its figures and writes its tables from the analyses.
-Workflows whose points are plain scenes run them through :func:`hybridshear.sweep.run_sweep`
-and read them back from its :class:`hybridshear.sweep.Store` instead.
+Workflows whose points are plain scenes declare them as scenes, run them into the sweep store
+``OUT/store`` (:func:`run_in_store` one by one in this process, or
+:func:`hybridshear.sweep.run_sweep` on Dask) and read them back from its
+:class:`hybridshear.sweep.Store` (:func:`stored`); :func:`workflow_arguments` is the command line
+they share (``OUT``, ``--quick``).
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from hybridshear.io.result import cpu_seconds
+from hybridshear.sweep.point import run_point
+from hybridshear.sweep.store import Store, scene_hash
+
+
+def workflow_arguments(doc: str, argv: list[str] | None, quick_help: str, *,
+                       configure: Callable[[argparse.ArgumentParser], None] | None = None,
+                       out_default: Path | None = None) -> tuple[argparse.Namespace, Store]:
+    """Parse a store-backed workflow's command line: ``OUT`` (created) and ``--quick``.
+
+    Parameters
+    ----------
+    doc : str
+        The workflow's docstring (its first line is the description).
+    argv : list of str or None
+        The arguments (None: ``sys.argv``).
+    quick_help : str
+        Help of ``--quick``.
+    configure : callable, optional
+        Adds the workflow's own flags to the parser.
+    out_default : path, optional
+        Makes ``OUT`` optional with this default.
+
+    Returns
+    -------
+    args : argparse.Namespace
+    store : Store
+        The sweep store ``OUT/store``.
+    """
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    if out_default is None:
+        ap.add_argument("out", type=Path, help="output folder (the store is OUT/store)")
+    else:
+        ap.add_argument("out", type=Path, nargs="?", default=out_default,
+                        help="output folder (the store is OUT/store)")
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    if configure is not None:
+        configure(ap)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    return args, Store(args.out / "store")
+
+
+def run_in_store(store: Store, scene, *, overlap_tolerance: int | None = 0
+                 ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Compute one scene into ``store`` in this process unless it is there already.
+
+    A thin wrapper of :func:`hybridshear.sweep.point.run_point` (the sweep's point runner: locked,
+    a finished or failed point is not run again, an interrupted EDMD point resumes).
+
+    Returns
+    -------
+    summary : dict
+        The point runner's summary (``outcome`` ``ok``/``warning``/``failed`` or ``done…``).
+    doc : dict
+        The point's result document.
+    """
+    d = scene.to_dict()
+    summary = run_point(scene.method, d, str(store.root), overlap_tolerance=overlap_tolerance)
+    doc = store.read(scene_hash(d))
+    if doc is None:
+        raise RuntimeError(f"point {scene_hash(d)} of {store.root} has no usable document "
+                           f"after its run ({summary['outcome']})")
+    return summary, doc
+
+
+def stored(store: Store, scene) -> dict[str, Any] | None:
+    """The result document of ``scene`` in ``store`` (None when it has not been run)."""
+    return store.read(scene_hash(scene.to_dict()))
 
 
 def run_points(points: Iterable[Any], run: Callable[[Any], Any] | None,
