@@ -61,6 +61,9 @@ class Method:
         Smooth spheres only (e_t = −1).
     checks : tuple of str
         The groups of per-run checks (:data:`hybridshear.checks.GROUPS`) that judge its results.
+    derived : tuple of str
+        Keys its result documents add to their ``scene`` (values derived from the scene or the
+        run, e.g. LAMMPS's time step); they are not part of the point (:func:`point_scene`).
     """
 
     name: str
@@ -76,6 +79,7 @@ class Method:
     phi_min: float = 0.0
     smooth_only: bool = False
     checks: tuple[str, ...] = ()
+    derived: tuple[str, ...] = ()
 
     @property
     def scene_class(self) -> type:
@@ -126,7 +130,9 @@ REGISTRY: dict[str, Method] = {m.name: m for m in (
     Method("lammps", "hybridshear.lammps.scene:LammpsScene", "hybridshear.lammps.method:run",
            resumable=False, sweepable=True, observables=_ALL,
            summary="stiff soft spheres in LAMMPS (the soft-to-hard limit)",
-           checks=_CHECKS + ("overlaps", "soft_contacts")),
+           checks=_CHECKS + ("overlaps", "soft_contacts"),
+           derived=("kt_ratio", "time_step", "block_strain", "sample_every", "overlap_every",
+                    "mpi_ranks")),
     Method("theory", "hybridshear.theory.scene:TheoryScene", "hybridshear.theory.method:run",
            resumable=False, sweepable=False, observables=_ALL,
            summary="closed-form Enskog theory of the steady USF (no noise)",
@@ -137,6 +143,15 @@ REGISTRY: dict[str, Method] = {m.name: m for m in (
 def names(*, sweepable: bool | None = None) -> tuple[str, ...]:
     """The registered method names (only the sweepable ones with ``sweepable=True``)."""
     return tuple(n for n, m in REGISTRY.items() if sweepable is None or m.sweepable == sweepable)
+
+
+def point_scene(scene: dict) -> dict:
+    """The scene of a result document as the point it is (its method's :attr:`Method.derived`
+    keys dropped): the dict the sweep store keys the document by."""
+    m = REGISTRY.get(scene.get("method", ""))
+    if m is None or not m.derived:
+        return scene
+    return {k: v for k, v in scene.items() if k not in m.derived}
 
 
 def get(name: str, *, sweepable: bool = False) -> Method:

@@ -150,6 +150,25 @@ def test_store_write_never_overwrites_a_bad_document(tmp_path):
     assert moved.read_text() == "[1, 2"
 
 
+def test_lammps_document_with_derived_scene_keys_is_its_point(tmp_path):
+    # a LAMMPS document's scene carries the time step, block strain … derived from the scene (the
+    # registry's `derived` keys): the point is still the scene's, so a finished point is done
+    # (before, every rerun of a LAMMPS sweep moved it aside as "another point" and recomputed it)
+    from hybridshear.io.result import make_result
+    from hybridshear.lammps.scene import LammpsScene
+    st = Store(tmp_path)
+    sc = LammpsScene(phi=0.3, e_n=0.9, n_particles=108).to_dict()
+    k = scene_hash(sc)
+    derived = dict(sc, kt_ratio=0.0, time_step=1e-3, block_strain=0.05, sample_every=1,
+                   overlap_every=10, mpi_ranks=1)
+    st.write(k, make_result("lammps", derived, {"T": 1.0}, {"T": 0.1}, {}, {}))
+    assert st.status(k) == "ok" and st.read(k)["scene"]["time_step"] == 1e-3
+    # a key no method derives still makes it another point's document
+    st.write(k, make_result("lammps", dict(sc, stiffness=2e4), {}, {}, {}, {}))
+    assert st.status(k) == "bad"
+    assert "another point" in st.inspect(k)[1].kind
+
+
 @pytest.fixture()
 def readonly_store(computed, tmp_path):
     store, scenes, keys = _copy(computed, tmp_path)

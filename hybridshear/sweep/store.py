@@ -6,8 +6,8 @@
 store never compute the same point at once.  A crashed process releases its lock.
 
 A document that cannot be used — not JSON (truncated, garbage), JSON that is not a result document
-(``null``, ``42``, a missing field) or the document of another point (its scene does not hash to
-its key) — is *bad*: it is never deleted, but moved aside to ``DIR/quarantine/`` (with a ``.why``
+(``null``, ``42``, a missing field) or the document of another point (its scene, without the keys its
+method derives, :func:`hybridshear.methods.point_scene`, does not hash to its key) — is *bad*: it is never deleted, but moved aside to ``DIR/quarantine/`` (with a ``.why``
 file giving the reason) before its point is computed again.
 """
 from __future__ import annotations
@@ -25,6 +25,7 @@ from typing import Any, Iterator
 
 from hybridshear.io.atomic import clean_stale_temps
 from hybridshear.io.result import validate_result, write_result
+from hybridshear.methods import point_scene
 
 #: characters of the hex SHA-256 digest used as the key
 HASH_CHARS = 16
@@ -95,7 +96,7 @@ def _inspect(path: Path, key: str) -> tuple[dict[str, Any] | None, BadDocument |
         return None, BadDocument(key, path, "not a result document",
                                  f"not a valid result document ({exc})")
     try:
-        own = scene_hash(doc["scene"])
+        own = scene_hash(point_scene(doc["scene"]))
     except (TypeError, ValueError) as exc:  # pragma: no cover - validate_result checked the type
         return None, BadDocument(key, path, "not a result document", f"scene unreadable ({exc})")
     if own != key:
