@@ -16,7 +16,9 @@ Outputs in OUT (default ``workflows/results/md_viscosity``):
 * ``eta_md.csv``, ``report.md``, ``eta_md.png`` — the table, MD − DSMC in combined σ, and the
   verdict of :func:`verdict` where Enskog should hold (φ ≤ :data:`PHI_ENSKOG`);
 * ``drive_interval.csv`` — η* at Δ = 1, 0.3, 0.1 collisions per particle at one state point;
-* ``points/`` — every run's result document (time series removed); a rerun skips finished runs.
+* ``store/`` — every run's result document: the points (:func:`scenes_of`: every MD replica and
+  DSMC point of the studies) run through the sweep store (:func:`hybridshear.sweep.run_sweep`,
+  ``--workers``), so a rerun skips finished runs.
 
 ``--quick``: N = 108, two replicas, φ = 0.1 and 0.3 at α = 0.9, DSMC with N = 5000: a minutes-long
 smoke test of the whole chain, not a measurement.
@@ -24,11 +26,11 @@ smoke test of the whole chain, not a measurement.
 The runs, the replica means and the verdict are :mod:`hybridshear.workflow.viscosity` (the slow
 tests in ``tests/crosscheck/`` use them too).
 
-Usage: ``python workflows/md_viscosity.py [OUT] [--quick] [--replicas R] [--only-delta]``
+Usage: ``python workflows/md_viscosity.py [OUT] [--quick] [--replicas R] [--only-delta]
+[--workers N]``
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import sys
@@ -38,14 +40,52 @@ from pathlib import Path
 import numpy as np
 
 from hybridshear.io.rows import write_rows
+from hybridshear.sweep import run_sweep, scene_hash
 from hybridshear.theory import eta_star
+from hybridshear.workflow.protocol import workflow_arguments
 from hybridshear.workflow.viscosity import (ALPHAS, CONTROL, DELTA_MAIN, DELTA_POINT, DELTAS,
                                             ENSKOG_REL_ERROR, MELT, N_SIGMA, PHI_ENSKOG, PHIS,
                                             REPLICAS_ENSKOG, REPLICAS_GAP, SIZE_POINTS, SIZES,
-                                            dsmc_point, md_point, mode_study, stability_margin,
-                                            verdict)
+                                            dsmc_point, dsmc_scene, md_point, md_scenes,
+                                            mode_study, stability_margin, store_of, verdict)
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "md_viscosity"
+
+
+# --------------------------------------------------------------------------- points --
+def plan(ns) -> dict:
+    """Sizes, replicas and state points of the run the flags ask for."""
+    quick = ns.quick
+    subset = bool(ns.quick or ns.alpha or ns.phi)
+    alphas = tuple(float(a) for a in ns.alpha.split(",")) if ns.alpha else (
+        (0.9,) if quick else ALPHAS)
+    phis = tuple(float(p) for p in ns.phi.split(",")) if ns.phi else (
+        (0.1, 0.3) if quick else PHIS)
+    points = [(a, p) for a in alphas for p in phis] + ([] if subset else [CONTROL])
+    n_md, n_dsmc = (108, 5000) if quick else (500, 100_000)
+    reps_lo = ns.replicas or (2 if quick else REPLICAS_ENSKOG)
+    reps_hi = ns.replicas or (2 if quick else REPLICAS_GAP)
+    return {"n_md": n_md, "n_dsmc": n_dsmc, "dreps": ns.delta_replicas or (2 if quick else 24),
+            "points": points, "sizes": not subset, "only_delta": ns.only_delta,
+            "replicas": {(a, p): reps_lo if p <= PHI_ENSKOG + 1e-12 else reps_hi
+                         for a, p in points}}
+
+
+def scenes_of(cfg: dict) -> list:
+    """Every run of the studies: the Δ study, the table's MD replicas and DSMC points, the
+    box-size study."""
+    a, p = DELTA_POINT
+    out = [sc for d in DELTAS for sc in md_scenes(a, p, d, cfg["dreps"], cfg["n_md"])]
+    if cfg["only_delta"]:
+        return out
+    for a, p in cfg["points"]:
+        out += md_scenes(a, p, DELTA_MAIN, cfg["replicas"][(a, p)], cfg["n_md"])
+        out.append(dsmc_scene(a, p, cfg["n_dsmc"]))
+    if cfg["sizes"]:
+        out += [sc for a, p in SIZE_POINTS for n, reps in SIZES
+                for sc in md_scenes(a, p, DELTA_MAIN, reps, n)]
+    # the studies share runs (Δ = 0.3 and N = 500 are the table's): each point once
+    return list({scene_hash(sc.to_dict()): sc for sc in out}.values())
 
 
 # ----------------------------------------------------------------------------- main --
@@ -146,10 +186,7 @@ def plot(rows: list[dict], srows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path, nargs="?", default=DEFAULT_OUT, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="N=108, 2 replicas, 2 points (smoke)")
+def _flags(ap) -> None:
     ap.add_argument("--replicas", type=int, default=None, help="MD replicas per state point")
     ap.add_argument("--delta-replicas", type=int, default=None, help="replicas of the Δ study")
     ap.add_argument("--only-delta", action="store_true", help="only the drive-interval study")
@@ -157,59 +194,61 @@ def main(argv=None) -> int:
     ap.add_argument("--alpha", type=str, default=None, help="comma-separated α subset")
     ap.add_argument("--modes", action="store_true",
                     help="also the transverse-mode diagnostic (one run per point, modes.csv)")
-    ns = ap.parse_args(argv)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="Dask workers of the sweep (default: one per core)")
+
+
+def main(argv=None) -> int:
+    ns, _ = workflow_arguments(__doc__, argv, "N=108, 2 replicas, 2 points (smoke)",
+                               configure=_flags, out_default=DEFAULT_OUT)
     out = ns.out
-    out.mkdir(parents=True, exist_ok=True)
-    n_md, n_dsmc = (108, 5000) if ns.quick else (500, 100_000)
-    reps_lo = ns.replicas or (2 if ns.quick else REPLICAS_ENSKOG)
-    reps_hi = ns.replicas or (2 if ns.quick else REPLICAS_GAP)
-    dreps = ns.delta_replicas or (2 if ns.quick else 24)
-    alphas = (0.9,) if ns.quick else ALPHAS
-    phis = (0.1, 0.3) if ns.quick else PHIS
-    if ns.alpha:
-        alphas = tuple(float(a) for a in ns.alpha.split(","))
-    if ns.phi:
-        phis = tuple(float(p) for p in ns.phi.split(","))
+    cfg = plan(ns)
+    n_md = cfg["n_md"]
     t_start = time.process_time()
+    # overlaps are counted by md_point and reported, not judged by the sweep
+    rep = run_sweep(scenes_of(cfg), store_of(out).root, n_workers=ns.workers,
+                    overlap_tolerance=None)
+    print(rep.line(), file=sys.stderr)
     print("drive-interval study:", flush=True)
-    drows = delta_study(out, dreps, n_md)
+    drows = delta_study(out, cfg["dreps"], n_md)
     if ns.only_delta:
         return 0
-    points = [(a, p) for a in alphas for p in phis]
-    if not (ns.quick or ns.alpha or ns.phi):
-        points.append(CONTROL)
-    rows = []
-    for alpha, phi in points:
-        reps = reps_lo if phi <= PHI_ENSKOG + 1e-12 else reps_hi
-        md = md_point(out, alpha, phi, DELTA_MAIN, reps, n_md)
-        ds = dsmc_point(out, alpha, phi, n_dsmc)
-        th = eta_star(alpha, phi, "antidrag")
-        row = {"alpha": alpha, "phi": phi, "n_md": n_md, "replicas": md["replicas"],
-               "stability_R": stability_margin(alpha, phi, n_md),
-               "delta": DELTA_MAIN, "md_cpu_s": md["cpu_s"], "a_star_md": md["a_star"],
-               "a_star_dsmc": ds["a_star"], "zeta_md": md["zeta_star"],
-               "zeta_dsmc": ds["zeta_star"], "nu_md": md["nu_over_nuM"],
-               "nu_dsmc": ds["nu_over_nuM"]}
-        for part, pre in (("total", ""), ("kinetic", "k_"), ("collisional", "c_")):
-            v = verdict(md, ds, part)
-            row.update({f"{pre}md": md[part], f"{pre}md_err": md[part + "_err"],
-                        f"{pre}md_blockerr": md[part + "_blockerr"],
-                        f"{pre}dsmc": ds[part], f"{pre}dsmc_err": ds[part + "_err"],
-                        f"{pre}theory": float(getattr(th, part)),
-                        f"{pre}dev_rel": v["rel"], f"{pre}dev_sigma": v["n_sigma"]})
-            if part == "total":
-                row.update({"tolerance": v["tolerance"], "asserted": v["asserted"],
-                            "pass": v["pass"]})
-        rows.append(row)
-    srows = [] if (ns.quick or ns.alpha or ns.phi) else size_study(out, DELTA_MAIN)
+    rows = [table_row(out, alpha, phi, cfg) for alpha, phi in cfg["points"]]
+    srows = size_study(out, DELTA_MAIN) if cfg["sizes"] else []
     if ns.modes:
         mode_study(out, n_md)
     write_rows(out / "eta_md.csv", rows)
     plot(rows, srows, out / "eta_md.png")
-    write_report(out / "report.md", rows, drows, srows, dreps, n_md, n_dsmc, ns.quick)
+    write_report(out / "report.md", rows, drows, srows, cfg["dreps"], n_md, cfg["n_dsmc"],
+                 ns.quick)
     print(f"done ({time.process_time() - t_start:.0f} CPU s in this process); wrote "
           f"{out}/eta_md.csv, eta_md.png, report.md, drive_interval.csv")
     return 0
+
+
+def table_row(out: Path, alpha: float, phi: float, cfg: dict) -> dict:
+    """One row of ``eta_md.csv``: MD replica mean, DSMC, theory and the verdict."""
+    n_md = cfg["n_md"]
+    md = md_point(out, alpha, phi, DELTA_MAIN, cfg["replicas"][(alpha, phi)], n_md)
+    ds = dsmc_point(out, alpha, phi, cfg["n_dsmc"])
+    th = eta_star(alpha, phi, "antidrag")
+    row = {"alpha": alpha, "phi": phi, "n_md": n_md, "replicas": md["replicas"],
+           "stability_R": stability_margin(alpha, phi, n_md),
+           "delta": DELTA_MAIN, "md_cpu_s": md["cpu_s"], "a_star_md": md["a_star"],
+           "a_star_dsmc": ds["a_star"], "zeta_md": md["zeta_star"],
+           "zeta_dsmc": ds["zeta_star"], "nu_md": md["nu_over_nuM"],
+           "nu_dsmc": ds["nu_over_nuM"]}
+    for part, pre in (("total", ""), ("kinetic", "k_"), ("collisional", "c_")):
+        v = verdict(md, ds, part)
+        row.update({f"{pre}md": md[part], f"{pre}md_err": md[part + "_err"],
+                    f"{pre}md_blockerr": md[part + "_blockerr"],
+                    f"{pre}dsmc": ds[part], f"{pre}dsmc_err": ds[part + "_err"],
+                    f"{pre}theory": float(getattr(th, part)),
+                    f"{pre}dev_rel": v["rel"], f"{pre}dev_sigma": v["n_sigma"]})
+        if part == "total":
+            row.update({"tolerance": v["tolerance"], "asserted": v["asserted"],
+                        "pass": v["pass"]})
+    return row
 
 
 #: the interpretation paragraph of the full run's report
@@ -319,7 +358,7 @@ def write_report(path: Path, rows, drows, srows, dreps, n_md, n_dsmc, quick) -> 
     if not quick:
         lines += [READING, ""]
     lines += ["", "Files: `eta_md.csv` (all columns), `eta_md.png`, `drive_interval.csv`, "
-              "`box_size.csv`, `points/` (every run's result document).", ""]
+              "`box_size.csv`, `store/` (every run's result document).", ""]
     path.write_text("\n".join(lines))
 
 

@@ -1,27 +1,31 @@
 """η* of the driven uniform shear flow (seed 000) by event-driven MD beside the Enskog DSMC.
 
 The library side of ``workflows/md_viscosity.py`` and of ``tests/crosscheck/
-test_crosscheck_md_viscosity.py``: the cached runs (one result document per MD replica and per
-DSMC point under ``OUT/points/``), the replica means, the verdict with its tolerance fixed before
+test_crosscheck_md_viscosity.py``: the points (:func:`md_scene`, :func:`dsmc_scene`; every MD
+replica and every DSMC point is one point of the sweep store ``OUT/store``, :func:`md_run`,
+:func:`dsmc_point`), the replica means, the verdict with its tolerance fixed before
 the MD was measured (:func:`verdict`), the stability margin of the box's slowest transverse mode
 (:func:`stability_margin`) and the transverse-mode diagnostic (:func:`mode_study`).
+
+Runs of before the store (one lean document per run under ``OUT/points/md`` and
+``OUT/points/dsmc``) are moved into it on first use (:func:`migrate_points`), not recomputed.
 """
 from __future__ import annotations
 
+import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from hybridshear.dsmc.scene import DSMCScene
-from hybridshear.dsmc.simulation import DSMCSimulation
 from hybridshear.edmd.scene import EDMDScene
 from hybridshear.edmd.simulation import Simulation
-from hybridshear.io.result import read_result, write_result
 from hybridshear.io.rows import write_rows
+from hybridshear.sweep.store import Store, scene_hash
 from hybridshear.theory import eta_star
+from hybridshear.workflow.protocol import run_in_store
 
 ALPHAS = (0.9, 0.8)
 PHIS = (0.1, 0.2, 0.3, 0.4, 0.5)
@@ -54,29 +58,74 @@ PARTS = ("total", "kinetic", "collisional")
 KEYS = {"total": "eta_star", "kinetic": "eta_star_kinetic", "collisional": "eta_star_collisional"}
 
 
-# ----------------------------------------------------------------------------- runs --
-def _lean(doc: dict) -> dict:
-    """The result document without its time series and marginals (small enough to commit)."""
-    doc = dict(doc)
-    doc["observables"] = {k: v for k, v in doc["observables"].items()
-                          if k not in ("time_series", "marginal")}
-    return doc
+# --------------------------------------------------------------------------- points --
+#: DSMC particles of the full run's points
+N_DSMC = 100_000
 
 
-def md_path(out: Path, alpha: float, phi: float, delta: float, seed: int, n: int) -> Path:
-    return out / "points" / "md" / f"a{alpha:.2f}_phi{phi:.3f}_N{n}_d{delta:g}_s{seed}.json"
+def md_scene(alpha: float, phi: float, delta: float, seed: int, n: int = 500) -> EDMDScene:
+    """One MD replica: driven (anti-drag) EDMD after an undriven melt of :data:`MELT`."""
+    return EDMDScene(phi=phi, e_n=alpha, n_particles=n, drive="antidrag", drive_interval=delta,
+                     equilibrate=MELT, seed=seed)
+
+
+def md_scenes(alpha: float, phi: float, delta: float, replicas: int,
+              n: int = 500) -> list[EDMDScene]:
+    """The replicas of one MD state point (seeds 1 … ``replicas``)."""
+    return [md_scene(alpha, phi, delta, seed, n) for seed in range(1, replicas + 1)]
+
+
+def dsmc_scene(alpha: float, phi: float, n: int = N_DSMC) -> DSMCScene:
+    """The package's anti-drag DSMC at (α, φ) on its default window."""
+    return DSMCScene(phi=phi, e_n=alpha, drive="antidrag", n_particles=n, seed=1)
+
+
+def store_of(out: Path) -> Store:
+    """The sweep store ``OUT/store`` of the workflow (runs of before it moved in first)."""
+    migrate_points(out)
+    return Store(Path(out) / "store")
+
+
+def migrate_points(out: Path) -> int:
+    """Move the cached documents of before the store (``OUT/points/{md,dsmc}/*.json``) into
+    ``OUT/store`` under the key of their scene; return how many moved.
+
+    Each document's scene must be exactly the scene the workflow declares for it (it is rebuilt
+    from the values in the document and compared), else :class:`ValueError` names the file.
+    A point already in the store is left there and the old file removed.
+    """
+    old = Path(out) / "points"
+    files = sorted(old.glob("md/*.json")) + sorted(old.glob("dsmc/*.json"))
+    if not files:
+        return 0
+    store = Store(Path(out) / "store")
+    for f in files:
+        doc = json.loads(f.read_text())
+        sc = doc["scene"]
+        if doc["method"] == "edmd":
+            old_scene = EDMDScene.from_dict(sc)
+            want = md_scene(old_scene.e_n, old_scene.phi, old_scene.drive_interval,
+                            old_scene.seed, old_scene.n_particles).to_dict()
+        else:
+            want = dsmc_scene(sc["e_n"], sc["phi"], sc["n_particles"]).to_dict()
+        if want != sc:
+            raise ValueError(f"{f}: its scene is not the one the workflow declares for it "
+                             "(not moved into the store)")
+        key = scene_hash(want)
+        if store.read(key) is None:
+            store.write(key, doc)
+        f.unlink()
+    for d in (old / "md", old / "dsmc", old):
+        if d.is_dir() and not any(d.iterdir()):
+            d.rmdir()
+    return len(files)
 
 
 def md_run(out: Path, alpha: float, phi: float, delta: float, seed: int, n: int = 500) -> dict:
-    """One driven EDMD run (or its cached result document)."""
-    path = md_path(out, alpha, phi, delta, seed, n)
-    if path.exists():
-        return read_result(path)
-    scene = EDMDScene(phi=phi, e_n=alpha, n_particles=n, drive="antidrag", drive_interval=delta,
-                      equilibrate=MELT, seed=seed)
-    doc = _lean(Simulation(scene).run(progress=False))
-    write_result(path, doc)
-    return doc
+    """One driven EDMD replica through the store (a finished point is read back, not rerun)."""
+    # overlaps are counted by md_point, not judged here (overlap_tolerance=None)
+    return run_in_store(store_of(out), md_scene(alpha, phi, delta, seed, n),
+                        overlap_tolerance=None)[1]
 
 
 def usable(doc: dict) -> bool:
@@ -123,15 +172,9 @@ def md_point(out: Path, alpha: float, phi: float, delta: float, replicas: int, n
     return res
 
 
-def dsmc_point(out: Path, alpha: float, phi: float, n: int = 100_000, log=print) -> dict:
-    """The package's anti-drag DSMC at (α, φ) on its default window (cached)."""
-    path = out / "points" / "dsmc" / f"a{alpha:.2f}_phi{phi:.3f}_N{n}.json"
-    if path.exists():
-        doc = read_result(path)
-    else:
-        scene = DSMCScene(phi=phi, e_n=alpha, drive="antidrag", n_particles=n, seed=1)
-        doc = _lean(DSMCSimulation(scene).run(progress=sys.stderr.isatty()).result())
-        write_result(path, doc)
+def dsmc_point(out: Path, alpha: float, phi: float, n: int = N_DSMC, log=print) -> dict:
+    """The anti-drag DSMC at (α, φ) (:func:`dsmc_scene`) through the store."""
+    doc = run_in_store(store_of(out), dsmc_scene(alpha, phi, n))[1]
     o, e = doc["observables"], doc["errors"]
     res = {"n": n, "cpu_s": doc["cost"]["cpu_s"], "a_star": o["a_star"],
            "zeta_star": o["zeta_star"], "nu_over_nuM": o["nu_over_nuM"]}
@@ -202,8 +245,7 @@ def mode_study(out: Path, n: int = 500, seed: int = 1, every: int = 20, log=prin
     from hybridshear.edmd.drive import DrivenRun
     rows = []
     for alpha, phi in [(a, p) for a in ALPHAS for p in PHIS] + [CONTROL]:
-        scene = EDMDScene(phi=phi, e_n=alpha, n_particles=n, drive="antidrag",
-                          drive_interval=DELTA_MAIN, equilibrate=MELT, seed=seed)
+        scene = md_scene(alpha, phi, DELTA_MAIN, seed, n)
         sim = Simulation(scene)
         run = DrivenRun(sim)
         run.melt_and_reset()
