@@ -24,7 +24,11 @@ Failures are drawn and labelled, not dropped:
   DSMC, "soft contact / dt" for LAMMPS, "finite N" for EDMD; an EDMD run that ordered
   (Q6 > 0.1, seed 001 figs 3–4) is labelled "ordered".
 
-Each point is cached as a result document in ``OUT/points/`` so a rerun skips finished points.
+Every run is a point of the sweep store ``OUT/store`` (:func:`points_of` declares them: the
+reference, then the settings, whose LAMMPS run lengths follow from the reference), run one at a
+time in this process (:func:`hybridshear.workflow.protocol.run_in_store`: the CPU seconds are the
+measurement, so no point shares the machine with another of this workflow); a rerun skips
+finished points.  Documents of before the store (``OUT/points/``) move into it unchanged.
 
 The comparison with the reference, the labels and the front are :mod:`hybridshear.workflow.speed`.
 
@@ -39,11 +43,14 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from hybridshear.io.result import read_result, write_result
+from hybridshear.dsmc.scene import DSMCScene
+from hybridshear.lammps.scene import LammpsScene
+from hybridshear.scene import Scene
+from hybridshear.sweep.store import Store
+from hybridshear.workflow.protocol import adopt, run_in_store
 from hybridshear.workflow.speed import (BIAS_REASON, LABELS, QUANTITIES, pareto, point_row,
                                        short_reason)
 
@@ -78,45 +85,31 @@ FULL = {
 }
 
 
-# --------------------------------------------------------------------------- the runs --
-def _cached(path: Path, run) -> dict[str, Any]:
-    if path.exists():
-        try:
-            return read_result(path)
-        except ValueError:
-            pass
-    doc = run()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_result(path, doc)
-    return doc
+# --------------------------------------------------------------------------- the points --
+def edmd_scene(phi: float, n: int, equilibrate: float, produce: float, seed: int = 1) -> Scene:
+    return Scene(phi=phi, e_n=E_N, n_particles=n, equilibrate=equilibrate, produce=produce,
+                 n_blocks=20, seed=seed)
 
 
-def run_edmd(phi: float, n: int, equilibrate: float, produce: float, seed: int = 1) -> dict:
-    from hybridshear.edmd import Simulation
-    from hybridshear.scene import Scene
-    sc = Scene(phi=phi, e_n=E_N, n_particles=n, equilibrate=equilibrate, produce=produce,
-               n_blocks=20, seed=seed)
-    return Simulation(sc).run(progress=False)
+def dsmc_scene(phi: float, n: int, dt: float, equilibrate: float, produce: float) -> DSMCScene:
+    """The steady undriven DSMC USF (T, p, −P_xy, ν with block errors; γ̇ = 1)."""
+    return DSMCScene(phi=phi, e_n=E_N, drive="none", shear_rate=1.0, n_particles=n, dt=dt,
+                     equilibrate=equilibrate, produce=produce, n_blocks=10, seed=5)
 
 
-def run_dsmc(phi: float, n: int, dt: float, equilibrate: float, produce: float) -> dict:
-    """A steady DSMC result document (T, p, −P_xy, ν with block errors; γ̇ = 1)."""
-    from hybridshear.dsmc.scene import DSMCScene
-    from hybridshear.dsmc.simulation import DSMCSimulation
-    sc = DSMCScene(phi=phi, e_n=E_N, drive="none", shear_rate=1.0, n_particles=n, dt=dt,
-                   equilibrate=equilibrate, produce=produce, n_blocks=10, seed=5)
-    doc = DSMCSimulation(sc).run().result()
-    for k in ("marginal", "time_series"):  # keep the cache small
-        doc["observables"].pop(k, None)
-    return doc
+def lammps_scene(phi: float, n: int, k: float, dtf: float,
+                 strains: tuple[float, float]) -> LammpsScene:
+    return LammpsScene(phi=phi, e_n=E_N, n_particles=n, stiffness=k, dt_fraction=dtf,
+                       equilibrate_strain=strains[0], produce_strain=strains[1], n_blocks=10,
+                       seed=3)
 
 
-def run_lammps(phi: float, n: int, k: float, dtf: float, strains: tuple[float, float]) -> dict:
-    from hybridshear.lammps import LammpsRun, LammpsScene
-    sc = LammpsScene(phi=phi, e_n=E_N, n_particles=n, stiffness=k, dt_fraction=dtf,
-                     equilibrate_strain=strains[0], produce_strain=strains[1], n_blocks=10,
-                     seed=3)
-    return LammpsRun(sc, progress=False).run()
+def ref_point(phi: float, cfg: dict) -> tuple[str, Scene, str]:
+    """(label, scene, name of its cache file of before the store) of the reference run."""
+    r = cfg["ref"]
+    return (f"reference N={r['n']} c={r['produce']:g}",
+            edmd_scene(phi, r["n"], r["equilibrate"], r["produce"], seed=101),
+            f"ref_edmd_N{r['n']}_c{r['produce']:g}.json")
 
 
 def lammps_strains(ref: dict, cfg: dict) -> tuple[float, float]:
@@ -128,45 +121,52 @@ def lammps_strains(ref: dict, cfg: dict) -> tuple[float, float]:
 
 
 def warm_up(lammps: bool) -> None:
-    """Load the Numba caches (and LAMMPS) so that no point pays for them."""
-    run_edmd(0.3, 32, 10, 40)
-    run_dsmc(0.3, 200, 0.1, 2, 4)
+    """Load the Numba caches (and LAMMPS) so that no point pays for them (nothing is stored)."""
+    from hybridshear import methods
+    methods.get("edmd").run(edmd_scene(0.3, 32, 10, 40))
+    methods.get("dsmc").run(dsmc_scene(0.3, 200, 0.1, 2, 4))
     if lammps:
-        run_lammps(0.5, 32, 1e4, 50.0, (0.05, 0.1))
+        methods.get("lammps").run(lammps_scene(0.5, 32, 1e4, 50.0, (0.05, 0.1)))
 
 
-# ------------------------------------------------------------------------- the points --
-def points_for_scene(phi: float, cfg: dict, out: Path, lammps: bool, bar) -> list[dict]:
-    pdir = out / "points" / f"phi{phi:g}"
-    r = cfg["ref"]
-    ref = _cached(pdir / f"ref_edmd_N{r['n']}_c{r['produce']:g}.json",
-                  lambda: run_edmd(phi, r["n"], r["equilibrate"], r["produce"], seed=101))
-    bar.update()
-    runs: list[tuple[str, str, Path, Any]] = []
+def points_of(phi: float, cfg: dict, ref: dict, lammps: bool) -> list[tuple[str, str, object, str]]:
+    """The settings of a scene: (method, label, scene, name of its cache file of before the
+    store); the LAMMPS run lengths follow from the reference's collision rate."""
+    pts: list[tuple[str, str, object, str]] = []
     for s in cfg["edmd"]:
-        runs.append(("edmd", f"N={s['n']} c={s['produce']:g}",
-                     pdir / f"edmd_N{s['n']}_c{s['produce']:g}.json",
-                     lambda s=s: run_edmd(phi, s["n"], s["equilibrate"], s["produce"])))
+        pts.append(("edmd", f"N={s['n']} c={s['produce']:g}",
+                    edmd_scene(phi, s["n"], s["equilibrate"], s["produce"]),
+                    f"edmd_N{s['n']}_c{s['produce']:g}.json"))
     for s in cfg["dsmc"]:
-        runs.append(("dsmc", f"N={s['n']} δt={s['dt']:g}",
-                     pdir / f"dsmc_N{s['n']}_dt{s['dt']:g}.json",
-                     lambda s=s: run_dsmc(phi, s["n"], s["dt"], s["equilibrate"], s["produce"])))
+        pts.append(("dsmc", f"N={s['n']} δt={s['dt']:g}",
+                    dsmc_scene(phi, s["n"], s["dt"], s["equilibrate"], s["produce"]),
+                    f"dsmc_N{s['n']}_dt{s['dt']:g}.json"))
     if lammps:
         strains = lammps_strains(ref, cfg)
+        n = cfg["lammps_n"]
         for s in cfg["lammps"]:
-            runs.append(("lammps", f"k={s['k']:.0e} t_c/{s['dtf']:g}",
-                         pdir / (f"lammps_N{cfg['lammps_n']}_k{s['k']:.0e}_dt{s['dtf']:g}"
-                                 f"_s{strains[0]:.3g}+{strains[1]:.3g}.json"),
-                         lambda s=s: run_lammps(phi, cfg["lammps_n"], s["k"], s["dtf"],
-                                                strains)))
-    rows = [point_row(phi, "edmd", "reference " + f"N={r['n']} c={r['produce']:g}", ref, ref)]
-    for method, label, path, fn in runs:
-        try:
-            doc = _cached(path, fn)
-        except Exception as exc:  # a crash is a failed point, drawn with its reason
-            doc = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
-                   "observables": {}, "errors": {}, "cost": {}, "diagnostics": {}}
-        rows.append(point_row(phi, method, label, doc, ref))
+            pts.append(("lammps", f"k={s['k']:.0e} t_c/{s['dtf']:g}",
+                        lammps_scene(phi, n, s["k"], s["dtf"], strains),
+                        f"lammps_N{n}_k{s['k']:.0e}_dt{s['dtf']:g}"
+                        f"_s{strains[0]:.3g}+{strains[1]:.3g}.json"))
+    return pts
+
+
+def _run(store: Store, scene, old: Path) -> dict:
+    """A point through the store (its cached document of before the store moved in first)."""
+    adopt(store, scene, old)
+    return run_in_store(store, scene)[1]
+
+
+def points_for_scene(phi: float, cfg: dict, out: Path, lammps: bool, bar) -> list[dict]:
+    store = Store(out / "store")
+    old = out / "points" / f"phi{phi:g}"
+    label, sc, name = ref_point(phi, cfg)
+    ref = _run(store, sc, old / name)
+    bar.update()
+    rows = [point_row(phi, "edmd", label, ref, ref)]
+    for method, label, sc, name in points_of(phi, cfg, ref, lammps):
+        rows.append(point_row(phi, method, label, _run(store, sc, old / name), ref))
         bar.update()
     return rows
 
@@ -249,7 +249,7 @@ def write_csv(rows: list[dict], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path)
+    ap.add_argument("out", type=Path, help="output folder (the store is OUT/store)")
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", default=True, help="small version (default)")
     g.add_argument("--full", action="store_true", help="long runs (hours)")

@@ -83,6 +83,36 @@ def run_in_store(store: Store, scene, *, overlap_tolerance: int | None = 0
     return summary, doc
 
 
+def adopt(store: Store, scene, path: Path) -> bool:
+    """Move a workflow's cached document of before the store (``path``) into ``store`` as the
+    document of ``scene``; True if it moved.
+
+    The document's scene (without the keys its method derives,
+    :func:`hybridshear.methods.point_scene`) must be exactly ``scene``, else
+    :class:`ValueError` names the file and nothing moves.  When the store has the point already,
+    the old file is only removed.
+    """
+    import json
+
+    from hybridshear.methods import point_scene
+    path = Path(path)
+    if not path.exists():
+        return False
+    doc = json.loads(path.read_text())
+    want = scene.to_dict()
+    if point_scene(doc.get("scene", {})) != want:
+        raise ValueError(f"{path}: its scene is not the one the workflow declares for it "
+                         "(not moved into the store)")
+    key = scene_hash(want)
+    if store.read(key) is None:
+        store.write(key, doc)
+    path.unlink()
+    for d in (path.parent, path.parent.parent):  # the emptied cache folders
+        if d.is_dir() and not any(d.iterdir()):
+            d.rmdir()
+    return True
+
+
 def stored(store: Store, scene) -> dict[str, Any] | None:
     """The result document of ``scene`` in ``store`` (None when it has not been run)."""
     return store.read(scene_hash(scene.to_dict()))

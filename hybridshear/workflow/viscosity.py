@@ -23,9 +23,9 @@ from hybridshear.dsmc.scene import DSMCScene
 from hybridshear.edmd.scene import EDMDScene
 from hybridshear.edmd.simulation import Simulation
 from hybridshear.io.rows import write_rows
-from hybridshear.sweep.store import Store, scene_hash
+from hybridshear.sweep.store import Store
 from hybridshear.theory import eta_star
-from hybridshear.workflow.protocol import run_in_store
+from hybridshear.workflow.protocol import adopt, run_in_store
 
 ALPHAS = (0.9, 0.8)
 PHIS = (0.1, 0.2, 0.3, 0.4, 0.5)
@@ -88,36 +88,20 @@ def store_of(out: Path) -> Store:
 
 def migrate_points(out: Path) -> int:
     """Move the cached documents of before the store (``OUT/points/{md,dsmc}/*.json``) into
-    ``OUT/store`` under the key of their scene; return how many moved.
-
-    Each document's scene must be exactly the scene the workflow declares for it (it is rebuilt
-    from the values in the document and compared), else :class:`ValueError` names the file.
-    A point already in the store is left there and the old file removed.
-    """
+    ``OUT/store`` (:func:`hybridshear.workflow.protocol.adopt`: each document's scene must be
+    the one the workflow declares for it); return how many moved."""
     old = Path(out) / "points"
     files = sorted(old.glob("md/*.json")) + sorted(old.glob("dsmc/*.json"))
-    if not files:
-        return 0
     store = Store(Path(out) / "store")
     for f in files:
         doc = json.loads(f.read_text())
         sc = doc["scene"]
         if doc["method"] == "edmd":
-            old_scene = EDMDScene.from_dict(sc)
-            want = md_scene(old_scene.e_n, old_scene.phi, old_scene.drive_interval,
-                            old_scene.seed, old_scene.n_particles).to_dict()
+            o = EDMDScene.from_dict(sc)
+            scene = md_scene(o.e_n, o.phi, o.drive_interval, o.seed, o.n_particles)
         else:
-            want = dsmc_scene(sc["e_n"], sc["phi"], sc["n_particles"]).to_dict()
-        if want != sc:
-            raise ValueError(f"{f}: its scene is not the one the workflow declares for it "
-                             "(not moved into the store)")
-        key = scene_hash(want)
-        if store.read(key) is None:
-            store.write(key, doc)
-        f.unlink()
-    for d in (old / "md", old / "dsmc", old):
-        if d.is_dir() and not any(d.iterdir()):
-            d.rmdir()
+            scene = dsmc_scene(sc["e_n"], sc["phi"], sc["n_particles"])
+        adopt(store, scene, f)
     return len(files)
 
 
