@@ -90,19 +90,21 @@ def migrate_points(out: Path) -> int:
     """Move the cached documents of before the store (``OUT/points/{md,dsmc}/*.json``) into
     ``OUT/store`` (:func:`hybridshear.workflow.protocol.adopt`: each document's scene must be
     the one the workflow declares for it); return how many moved."""
+    def md(sc: dict) -> EDMDScene:
+        o = EDMDScene.from_dict(sc)
+        return md_scene(o.e_n, o.phi, o.drive_interval, o.seed, o.n_particles)
+
+    def dsmc(sc: dict) -> DSMCScene:
+        return dsmc_scene(sc["e_n"], sc["phi"], sc["n_particles"])
+
     old = Path(out) / "points"
-    files = sorted(old.glob("md/*.json")) + sorted(old.glob("dsmc/*.json"))
     store = Store(Path(out) / "store")
-    for f in files:
-        doc = json.loads(f.read_text())
-        sc = doc["scene"]
-        if doc["method"] == "edmd":
-            o = EDMDScene.from_dict(sc)
-            scene = md_scene(o.e_n, o.phi, o.drive_interval, o.seed, o.n_particles)
-        else:
-            scene = dsmc_scene(sc["e_n"], sc["phi"], sc["n_particles"])
-        adopt(store, scene, f)
-    return len(files)
+    moved = 0
+    for folder, declared in (("md", md), ("dsmc", dsmc)):  # the old cache's two folders
+        for f in sorted(old.glob(f"{folder}/*.json")):
+            adopt(store, declared(json.loads(f.read_text())["scene"]), f)
+            moved += 1
+    return moved
 
 
 def md_run(out: Path, alpha: float, phi: float, delta: float, seed: int, n: int = 500) -> dict:
