@@ -9,14 +9,16 @@
 * ``eta_k_lambda.png``, ``series_*.csv``: η*^k (and η*) against λ/l0 for φ = 0.2, α = 0.8.
 * ``r_x.png``, ``marginal_*.csv``: R_x^even, R_x^odd against the Maxwellian (1 and ξ_x) and Sonine.
 
-Every DSMC point is cached as a result document in ``OUT/points/`` (a rerun skips finished points).
-``--quick`` uses small N and few points (a smoke test of the whole chain, not a measurement).
+The DSMC points (:func:`points_of`) run through the sweep store ``OUT/store``
+(:func:`hybridshear.sweep.run_sweep`, ``--workers``; a rerun skips finished points).  The two
+time-series runs keep every row (a result document keeps about 200), so they are cached apart, in
+``OUT/series_<drive>.json``.  ``--quick`` uses small N and few points (a smoke test of the whole
+chain, not a measurement).
 
-Usage: ``python workflows/driven_viscosity.py OUT [--quick] [--n-particles N]``
+Usage: ``python workflows/driven_viscosity.py OUT [--quick] [--n-particles N] [--workers N]``
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -29,8 +31,9 @@ import numpy as np
 from hybridshear.dsmc.scene import DSMCScene, default_window
 from hybridshear.dsmc.simulation import DSMCSimulation
 from hybridshear.dsmc.thresholds import ratio_with_error, threshold_from_ratios
-from hybridshear.io.result import read_result, write_result
 from hybridshear.io.rows import write_rows
+from hybridshear.sweep import run_sweep
+from hybridshear.workflow.protocol import stored, workflow_arguments
 from hybridshear.theory import eta0_star, eta_star, thresholds
 from hybridshear.theory.distribution import r_even as sonine_r_even
 
@@ -44,28 +47,40 @@ def window(phi: float) -> dict:
     return default_window(phi)
 
 
-def point_path(out: Path, drive: str, alpha: float, phi: float) -> Path:
-    return out / "points" / f"{drive}_a{alpha:.2f}_phi{phi:.4f}.json"
-
-
-def run_point(out: Path, drive: str, alpha: float, phi: float, n: int, seed: int) -> dict:
-    """Run (or read the cached) DSMC point; α = 1 is the undriven elastic Naitoh–Ono transient."""
-    path = point_path(out, drive, alpha, phi)
-    if path.exists():
-        return read_result(path)
+def scene_of(drive: str, alpha: float, phi: float, n: int, seed: int) -> DSMCScene:
+    """One DSMC point (φ = 0 is run at :data:`PHI_ZERO`); α = 1 is the undriven elastic
+    Naitoh–Ono transient."""
     p = max(phi, PHI_ZERO)
-    scene = DSMCScene(phi=p, e_n=alpha, drive=("none" if alpha == 1.0 else drive), n_particles=n,
-                      seed=seed, **window(p))
-    t0 = time.time()
-    sim = DSMCSimulation(scene).run(progress=sys.stderr.isatty())
-    doc = sim.result()
-    write_result(path, doc)
+    return DSMCScene(phi=p, e_n=alpha, drive=("none" if alpha == 1.0 else drive), n_particles=n,
+                     seed=seed, **window(p))
+
+
+def grids(quick: bool) -> tuple[tuple, tuple, tuple]:
+    """(α values, the check φ grid, the dense φ grid of the thresholds at α = 0.9, 0.8)."""
+    if quick:
+        return (0.9, 0.8), (0.0, 0.1, 0.2, 0.3), (0.0, 0.1, 0.2, 0.3)
+    return ((0.9, 0.8, 0.7), (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
+            (0.0, 0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5))
+
+
+def points_of(quick: bool, n: int, seed: int) -> dict[tuple, DSMCScene]:
+    """(drive, α, φ) → scene of every DSMC point, seeds ``seed + 1``, ``seed + 2``, … in order:
+    the elastic reference on the dense grid, then each drive and α (the dense grid at α = 0.9,
+    0.8, which the threshold analysis needs; α = 0.7 the check grid)."""
+    alphas, phis, phis_full = grids(quick)
+    keys = [("elastic", 1.0, phi) for phi in phis_full]
+    keys += [(drive, alpha, phi) for drive in DRIVES for alpha in alphas
+             for phi in (phis_full if alpha in (0.9, 0.8) else phis)]
+    return {k: scene_of(*k, n, seed + i) for i, k in enumerate(keys, start=1)}
+
+
+def _say(key: tuple, doc: dict) -> None:
+    drive, alpha, phi = key
     o, e = doc["observables"], doc["errors"]
-    th = eta_star(alpha, p, drive if alpha < 1 else "antidrag").total
+    th = eta_star(alpha, max(phi, PHI_ZERO), drive if alpha < 1 else "antidrag").total
     print(f"  {drive:8s} alpha={alpha:.2f} phi={phi:.3f}: eta* = {o['eta_star']:.4f} ± "
           f"{e['eta_star']:.4f} (theory {th:.4f}, {o['eta_star'] / th - 1:+.2%})  "
-          f"[{time.time() - t0:.0f} s]", flush=True)
-    return doc
+          f"[{doc['cost']['cpu_s']:.0f} CPU s]", flush=True)
 
 
 def eta_of(doc: dict) -> dict:
@@ -75,41 +90,29 @@ def eta_of(doc: dict) -> dict:
             "collisional": (o["eta_star_collisional"], e["eta_star_collisional"])}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="small N, few points (smoke test)")
+def _flags(ap) -> None:
     ap.add_argument("--n-particles", type=int, default=None)
     ap.add_argument("--seed", type=int, default=2024)
-    ns = ap.parse_args(argv)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="Dask workers of the sweep (default: one per core)")
+
+
+def main(argv=None) -> int:
+    ns, store = workflow_arguments(__doc__, argv, "small N, few points (smoke test)",
+                                   configure=_flags)
     out: Path = ns.out
-    out.mkdir(parents=True, exist_ok=True)
-    if ns.quick:
-        n = ns.n_particles or 4000
-        alphas = (0.9, 0.8)
-        phis = (0.0, 0.1, 0.2, 0.3)
-        phis_full = phis
-    else:
-        n = ns.n_particles or 50_000
-        alphas = (0.9, 0.8, 0.7)
-        phis_full = (0.0, 0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5)
-        phis = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+    n = ns.n_particles or (4000 if ns.quick else 50_000)
+    alphas, phis, phis_full = grids(ns.quick)
     t_start = time.time()
 
     # --- the points -----------------------------------------------------------------------
-    docs: dict[tuple, dict] = {}
-    seed = ns.seed
     print(f"DSMC points, N = {n}", flush=True)
-    for phi in phis_full:
-        seed += 1
-        docs[("elastic", 1.0, phi)] = run_point(out, "elastic", 1.0, phi, n, seed)
-    for drive in DRIVES:
-        for alpha in alphas:
-            # the threshold analysis needs the dense grid at α = 0.9, 0.8; α = 0.7 the check grid
-            grid = phis_full if alpha in (0.9, 0.8) else phis
-            for phi in grid:
-                seed += 1
-                docs[(drive, alpha, phi)] = run_point(out, drive, alpha, phi, n, seed)
+    pts = points_of(ns.quick, n, ns.seed)
+    print(run_sweep(list(pts.values()), store.root, n_workers=ns.workers).line(),
+          file=sys.stderr)
+    docs: dict[tuple, dict] = {k: stored(store, sc) for k, sc in pts.items()}
+    for k, doc in docs.items():
+        _say(k, doc)
 
     # --- η* table ---------------------------------------------------------------------------
     rows = []
@@ -183,13 +186,25 @@ def main(argv=None) -> int:
 
 
 def plot(out, docs, alphas, phis_full, trows, series, marg) -> None:
+    """The four figures (module docstring)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    grid = np.linspace(1e-4, 0.5, 200)
-    colors = {0.9: "C0", 0.8: "C1", 0.7: "C2"}
-    # η*(φ)
+    _eta_phi(plt, out, docs, alphas)
+    _eta_ratio(plt, out, docs, alphas, phis_full, trows)
+    _eta_k_lambda(plt, out, series)
+    _r_x(plt, out, marg)
+
+
+#: the φ grid of the theory lines and the colour of each α
+GRID = np.linspace(1e-4, 0.5, 200)
+COLORS = {0.9: "C0", 0.8: "C1", 0.7: "C2"}
+
+
+def _eta_phi(plt, out, docs, alphas) -> None:
+    """η*(φ) of both drives: theory lines, DSMC points."""
+    grid, colors = GRID, COLORS
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, drive in zip(axes, DRIVES):
         ax.plot(grid, eta0_star(grid).total, "k-", lw=1, label="α = 1 (Enskog)")
@@ -216,7 +231,10 @@ def plot(out, docs, alphas, phis_full, trows, series, marg) -> None:
     fig.savefig(out / "eta_phi.png", dpi=130)
     plt.close(fig)
 
-    # η*/η*(1) with thresholds
+
+def _eta_ratio(plt, out, docs, alphas, phis_full, trows) -> None:
+    """η*/η*(1) of every part with the thresholds φ0 (theory: dotted; DSMC: band)."""
+    grid, colors = GRID, COLORS
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), sharex=True)
     for i, drive in enumerate(DRIVES):
         for j, part in enumerate(PARTS):
@@ -258,7 +276,9 @@ def plot(out, docs, alphas, phis_full, trows, series, marg) -> None:
     fig.savefig(out / "eta_ratio.png", dpi=130)
     plt.close(fig)
 
-    # η*^k against λ/l0
+
+def _eta_k_lambda(plt, out, series) -> None:
+    """η*^k and η* against λ/l0 at φ = 0.2, α = 0.8 (bin means of the rows)."""
     fig, ax = plt.subplots(figsize=(6, 4))
     for drive, ls in zip(DRIVES, ("-", "--")):
         ts = series[drive]
@@ -284,7 +304,9 @@ def plot(out, docs, alphas, phis_full, trows, series, marg) -> None:
     fig.savefig(out / "eta_k_lambda.png", dpi=130)
     plt.close(fig)
 
-    # R_x^even, R_x^odd
+
+def _r_x(plt, out, marg) -> None:
+    """R_x^even, R_x^odd against the Maxwellian and the Sonine f0."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for drive, mk in zip(DRIVES, ("o", "s")):
         m = marg[drive]
