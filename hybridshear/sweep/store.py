@@ -6,9 +6,10 @@
 store never compute the same point at once.  A crashed process releases its lock.
 
 A document that cannot be used — not JSON (truncated, garbage), JSON that is not a result document
-(``null``, ``42``, a missing field) or the document of another point (its scene, without the keys its
-method derives, :func:`hybridshear.methods.point_scene`, does not hash to its key) — is *bad*: it is never deleted, but moved aside to ``DIR/quarantine/`` (with a ``.why``
-file giving the reason) before its point is computed again.
+(``null``, ``42``, a missing field) or the document of another point (its scene, without the keys
+its method derives, :func:`hybridshear.methods.point_scene`, does not hash to its key) — is *bad*:
+it is never deleted, but moved aside to ``DIR/quarantine/`` (with a ``.why`` file giving the
+reason) before its point is computed again.
 """
 from __future__ import annotations
 
