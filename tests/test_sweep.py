@@ -266,3 +266,16 @@ def test_sweep_line_counts_resumed_points():
                      {"key": "c", "outcome": "ok", "resumed": True}]
     assert ("3 computed ok, 0 computed with warnings (2 of the computed resumed from a "
             "checkpoint)") in rep.line()
+
+
+def test_a_point_listed_twice_is_counted_once(tmp_path):
+    # the studies of a workflow share runs: a finished point listed twice is one point done
+    # (before, only a point still to compute was counted once: "483 already done" of 411)
+    from hybridshear.io.result import make_result
+    from hybridshear.sweep.runner import run_sweep
+    sc = Scene(phi=0.3, e_n=0.9, **TINY)
+    st = Store(tmp_path)
+    st.write(scene_hash(sc.to_dict()), make_result("edmd", sc.to_dict(), {"T": 1.0}, {"T": 0.1},
+                                                   {}, {}))
+    rep = run_sweep([sc, Scene(phi=0.3, e_n=0.9, **TINY)], tmp_path, progress=False)
+    assert (rep.points, rep.skipped, rep.workers) == (1, 1, 0)

@@ -331,11 +331,13 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
     todo: dict[str, Scene] = {}
     rep = SweepReport(store=store.root, points=0)
     bad = []
+    seen: set[str] = set()
     for sc in scenes:
         d = sc.to_dict()
         key = scene_hash(d)
-        if key in todo:
+        if key in seen:  # a point listed twice is one point (done or not)
             continue
+        seen.add(key)
         rep.points += 1
         st = store.status(key)
         if st == "bad":
