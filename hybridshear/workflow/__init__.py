@@ -3,7 +3,9 @@
 A workflow declares its points, the analyses and the figures; what it computes with, and what the
 tests check, lives here:
 
-* :mod:`~hybridshear.workflow.protocol` — :func:`run_points`: run, analyse and time every point.
+* :mod:`~hybridshear.workflow.protocol` — points through the sweep store (:func:`run_in_store`,
+  :func:`adopt` for cached documents of before the store, :func:`stored`), the shared command
+  line (:func:`workflow_arguments`) and :func:`run_points` (run, analyse and time every point).
 * :mod:`~hybridshear.workflow.dynamics` — seed 001 dynamics: two-stage EDMD trajectories, MSD /
   F_s / VACF analysis, the two-route checks (with :mod:`~hybridshear.workflow.dynamics_figures`
   and :mod:`~hybridshear.workflow.dynamics_report`).
