@@ -26,6 +26,13 @@ class _FakeClient:
     def scheduler_info(self):
         return {"workers": {f"tcp://w{i}": {"name": i} for i in range(self.n)}}
 
+    async def _update_scheduler_info(self, n_workers=0):
+        return self.scheduler_info()
+
+    def sync(self, func, *args, callback_timeout=None, **kwargs):
+        import asyncio
+        return asyncio.run(func(*args, **kwargs))
+
 
 class _FakeProcess:
     def __init__(self, alive):
@@ -109,6 +116,91 @@ def test_worker_watch_asks_for_a_new_cluster_when_nothing_starts(monkeypatch):
     for nanny in cl.workers.values():
         nanny.process.alive = False
     assert w.check() is True
+
+
+class _StuckClient:
+    """A client whose every call through the event loop waits (a loop busy in a nanny)."""
+
+    def scheduler_info(self, *a, **k):
+        time.sleep(3600)
+
+    def sync(self, *a, **k):
+        time.sleep(3600)
+
+
+class _WorkerState:
+    def __init__(self, name):
+        self.name = name
+
+
+def _watch_returns(w, seconds=5.0):
+    box = {}
+    th = threading.Thread(target=lambda: box.setdefault("r", w.check()), daemon=True)
+    th.start()
+    th.join(seconds)
+    return not th.is_alive(), box.get("r")
+
+
+def test_worker_watch_reads_a_local_scheduler_without_waiting_on_the_loop():
+    """The watch of a LocalCluster reads the in-process scheduler's worker table: before, its
+    ``client.scheduler_info()`` was a round trip through the event loop with no time limit, and
+    a loop busy in a nanny's start or close held the sweep with no worker (the soak test's
+    "sweep alive with no worker for 60 s")."""
+    cl = _FakeCluster(2)
+    cl.scheduler = type("S", (), {})()
+    cl.scheduler.workers = {"tcp://a": _WorkerState(0), "tcp://b": _WorkerState(1)}
+    w = runner.WorkerWatch(_StuckClient(), cl, 2)
+    returned, verdict = _watch_returns(w)
+    assert returned and verdict is False and w._connected() == {0, 1}
+
+
+def test_worker_watch_of_an_external_scheduler_does_not_wait_forever(monkeypatch):
+    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 0.2)
+
+    class Slow(_FakeClient):
+        async def _update_scheduler_info(self, n_workers=0):
+            import asyncio
+            await asyncio.sleep(3600)
+
+        def sync(self, func, *args, callback_timeout=None, **kwargs):
+            import asyncio
+            return asyncio.run(asyncio.wait_for(func(*args, **kwargs), callback_timeout))
+    w = runner.WorkerWatch(Slow(2), None, 0)
+    returned, _ = _watch_returns(w)
+    assert returned and w._connected() is None
+
+
+def test_abandoning_a_stuck_cluster_kills_its_workers_without_waiting_for_the_close():
+    """A cluster that never finishes closing is left to its thread after ABANDON_TIMEOUT_S; its
+    worker processes, also one started while the close was tried, are killed."""
+    import subprocess
+    import sys
+    first = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+    later = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+
+    class Proc:
+        def __init__(self, pid):
+            self.pid = pid
+
+    class Stuck:
+        def __init__(self):
+            self.workers = {0: _FakeNanny()}
+            self.workers[0].process = Proc(first.pid)
+
+        def close(self, timeout=None):
+            self.workers[1] = _FakeNanny()          # a nanny restarted its worker meanwhile
+            self.workers[1].process = Proc(later.pid)
+            time.sleep(3600)
+    try:
+        t0 = time.monotonic()
+        runner.abandon_cluster(_StuckClient(), Stuck(), timeout=1.0)
+        took = time.monotonic() - t0
+        assert first.wait(10) != 0 and later.wait(10) != 0  # killed
+        assert took < 8.0
+        assert runner.ABANDON_TIMEOUT_S + runner.NO_WORKER_REBUILD_S < 60.0
+    finally:
+        for p in (first, later):
+            p.kill()
 
 
 def test_worker_watch_on_an_external_scheduler_only_warns(monkeypatch, capsys):

@@ -102,7 +102,12 @@ RESTART_GRACE_S = 2.0
 START_TIMEOUT_S = 60.0
 #: seconds with no worker connected and no worker process starting before the sweep replaces its
 #: whole LocalCluster (a cluster stuck in a state no nanny replacement gets it out of)
-NO_WORKER_REBUILD_S = 30.0
+NO_WORKER_REBUILD_S = 20.0
+#: seconds a stuck cluster gets to close before its worker processes are killed and a new one starts
+#: (with NO_WORKER_REBUILD_S: a stuck cluster is replaced well inside a minute)
+ABANDON_TIMEOUT_S = 5.0
+#: seconds the watch waits for an external scheduler's worker list before trying again later
+SCHEDULER_TIMEOUT_S = 10.0
 #: seconds without any worker on an external scheduler before the sweep warns (it keeps waiting)
 NO_WORKER_WARN_S = 60.0
 #: a point whose worker is lost is resubmitted this many times (each submission allows Dask's
@@ -171,11 +176,27 @@ class WorkerWatch:
         self._warned = 0.0
 
     def _connected(self) -> set | None:
+        """Names of the connected workers, or None when they cannot be had now.
+
+        Never waits on the event loop: a LocalCluster's scheduler lives in this process and its
+        worker table is read directly; an external scheduler is asked with a timeout.  (A plain
+        ``client.scheduler_info()`` is a round trip through the cluster's event loop with no time
+        limit: with the loop busy in a nanny's start or close it blocked the watch, and the sweep
+        sat with no worker until the soak test gave up.)
+        """
+        sched = getattr(self.cluster, "scheduler", None) if self.cluster is not None else None
+        table = getattr(sched, "workers", None)
+        if table is not None:
+            try:
+                return {getattr(ws, "name", None) for ws in list(table.values())}
+            except RuntimeError:  # the table changed size while being read: next time
+                return None
         try:
-            info = self.client.scheduler_info().get("workers", {})
-        except Exception:  # pragma: no cover - scheduler unreachable for a moment
+            info = self.client.sync(self.client._update_scheduler_info, n_workers=-1,
+                                    callback_timeout=SCHEDULER_TIMEOUT_S)
+        except Exception:  # scheduler unreachable or slow for a moment: next time
             return None
-        return {w.get("name") for w in info.values()}
+        return {w.get("name") for w in (info or {}).get("workers", {}).values()}
 
     def alive(self) -> int:
         names = self._connected()
@@ -264,9 +285,14 @@ def _pid_gone(pid: int) -> bool:
         return True
 
 
-def abandon_cluster(client, cluster, timeout: float = 20.0) -> None:
+def abandon_cluster(client, cluster, timeout: float = ABANDON_TIMEOUT_S) -> None:
     """Close ``client`` and ``cluster`` without waiting more than ``timeout`` seconds, then kill
-    the worker processes the cluster started (so that no old worker keeps a point's lock)."""
+    the worker processes the cluster started (so that no old worker keeps a point's lock).
+
+    The close runs in a daemon thread: a cluster stuck in a nanny's start or close may never
+    finish it, and the sweep goes on with a new cluster after ``timeout`` whatever it does.  The
+    processes killed are those the nannies had before the close and after it (a nanny may have
+    restarted its worker meanwhile)."""
     import signal
     import threading
     pids = _worker_pids(cluster)
@@ -279,6 +305,7 @@ def abandon_cluster(client, cluster, timeout: float = 20.0) -> None:
     t = threading.Thread(target=close, daemon=True, name="hybridshear-abandon-cluster")
     t.start()
     t.join(timeout)
+    pids = sorted(set(pids) | set(_worker_pids(cluster)))
     for pid in pids:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.kill(pid, signal.SIGKILL)
@@ -324,7 +351,7 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
     progress : bool, optional
         tqdm bar on stderr (points done / failed / remaining); default when stderr is a terminal.
     """
-    from distributed import Client, wait
+    from distributed import Client
     from distributed.utils import TimeoutError as DaskTimeoutError
     store = Store(store)
     t0 = time.perf_counter()
@@ -399,11 +426,11 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
             pending = {submit(key): key for key in todo}
             watch = WorkerWatch(client, own_cluster, wanted)
             while pending:
-                try:
-                    done, _ = wait(list(pending), timeout=WATCH_INTERVAL_S,
-                                   return_when="FIRST_COMPLETED")
-                except (TimeoutError, DaskTimeoutError):
-                    done = ()
+                # the futures' own state, read here: no round trip through the event loop (a
+                # distributed.wait's timeout runs on the loop, and a busy loop held the watch)
+                done = [f for f in pending if f.done()]
+                if not done:
+                    time.sleep(WATCH_INTERVAL_S)
                 if watch.check():
                     # no worker for NO_WORKER_REBUILD_S: a new cluster, every pending point again
                     # (they resume from their checkpoints; the old workers are killed first, so
