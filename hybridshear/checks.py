@@ -48,6 +48,14 @@ MAX_OVERLAP_DEPTH = 0.01
 #: LAMMPS: fewest time steps per binary contact time (speed_accuracy at φ = 0.5, k = 1e5: t_c/10
 #: puts T 5.9 % (3.9 σ) off EDMD, t_c/20 and finer within 1 σ)
 MIN_STEPS_PER_CONTACT = 20.0
+#: analyze: fewest frames per time block (the default MSD fit window, 10–50 % of a block, then
+#: holds ≥ 4 lags: a slope with ≥ 2 degrees of freedom in every block)
+MIN_FRAMES_PER_BLOCK = 10
+#: analyze: smallest MSD fit start in VACF decay times τ: for ψ = exp(−t/τ) the MSD slope at t is
+#: 2D(1 − e^{−t/τ}), so a fit from ≥ ln(100) τ is within 1 % of the diffusive slope
+MIN_FIT_START_TAU = math.log(100.0)
+#: analyze: largest relative change of the MSD slope between the two halves of the fit window
+MAX_MSD_SLOPE_CHANGE = 0.2
 #: DSMC: largest time step in mean free times (speed_accuracy at φ = 0.3: δt = 0.3 puts −P_xy
 #: +3.1 % (4.5 σ) and T +1.5 % (2.9 σ) off EDMD; δt ≤ 0.1 within 1.1 σ)
 MAX_DSMC_DT = 0.1
@@ -92,6 +100,18 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                                   "dt ladder"),
     "dsmc_time_step": (f"δt ν_M ≤ {MAX_DSMC_DT}", "measured: speed_accuracy δt ladder"),
     "dsmc_cell_size": ("cell ≤ mean free path", "skipped: the Enskog DSMC is homogeneous"),
+    "analysis_frames": (f"frames per block ≥ {MIN_FRAMES_PER_BLOCK}", "definition: the default "
+                        "MSD fit window (10–50 % of a block) holds ≥ 4 lags, a slope with ≥ 2 "
+                        "degrees of freedom per block"),
+    "green_kubo_sampling": ("Δt/τ ≤ 0.77", "exact: the trapezoid sum of exp(−t/τ) with step Δt "
+                            "is high by x coth x − 1, x = Δt/2τ; 5 % (the analysis' own limit) "
+                            "at Δt/τ = 0.77"),
+    "msd_fit_start": (f"t_min/τ ≥ ln 100 = {MIN_FIT_START_TAU:.2f}", "exact for ψ = exp(−t/τ): "
+                      "the MSD slope from t_min on is within e^{−t_min/τ} ≤ 1 % of 2D"),
+    "msd_linearity": (f"|ΔD/D| between the window halves ≤ {MAX_MSD_SLOPE_CHANGE}",
+                      "measured: good runs (see tests/test_analysis_checks.py)"),
+    "decorrelation_D": ("lag-1 z ≤ z(1−α)", "statistical, as decorrelation_T, on the "
+                        "per-block D of the MSD"),
     "lambda_window": ("every replica has ≥ n_blocks rows at λ/l0 ≤ lambda_window",
                       "definition: one row per block at least, so the window error exists"),
 }
@@ -377,39 +397,38 @@ def overlaps(doc: Mapping) -> Check:
     return check("overlaps", ov, 0, ov == 0, f"{int(ov)} overlapping pairs")
 
 
+def _bound(name: str, value: float | None, limit: float, upper: bool, why: str,
+           missing: str) -> Check:
+    """``value ≤ limit`` (``upper``) or ``value ≥ limit`` as a check, ``why`` formatted with the
+    value (``{v}``); skipped with ``missing`` when there is no value."""
+    if value is None:
+        return skipped(name, missing)
+    return check(name, value, limit, value <= limit if upper else value >= limit,
+                 why.format(v=value))
+
+
 def lammps(doc: Mapping) -> list[Check]:
     """Soft-sphere runs: overlap depth and time steps per contact."""
     g = doc.get("diagnostics") or {}
-    out = []
-    mo = _num(g, "max_overlap")
-    out.append(skipped("lammps_overlap_depth", "no max_overlap in the document") if mo is None else
-               check("lammps_overlap_depth", mo, MAX_OVERLAP_DEPTH, mo <= MAX_OVERLAP_DEPTH,
-                     f"deepest overlap {mo:.3g} d"))
     spc = _num(g, "steps_per_contact")
     if spc is None:
         tc, dt = _num(g, "tc"), _num(g, "dt")
         spc = tc / dt if tc and dt else None
-    out.append(skipped("lammps_contact_resolution", "no contact time or time step in the document")
-               if spc is None else
-               check("lammps_contact_resolution", spc, MIN_STEPS_PER_CONTACT,
-                     spc >= MIN_STEPS_PER_CONTACT, f"t_c/dt = {spc:.3g} steps per contact"))
-    return out
+    return [_bound("lammps_overlap_depth", _num(g, "max_overlap"), MAX_OVERLAP_DEPTH, True,
+                   "deepest overlap {v:.3g} d", "no max_overlap in the document"),
+            _bound("lammps_contact_resolution", spc, MIN_STEPS_PER_CONTACT, False,
+                   "t_c/dt = {v:.3g} steps per contact",
+                   "no contact time or time step in the document")]
 
 
 def dsmc(doc: Mapping) -> list[Check]:
     """DSMC: time step in mean free times, cell size, the λ/l0 window of transient runs."""
-    s, g, obs = doc.get("scene") or {}, doc.get("diagnostics") or {}, doc.get("observables") or {}
-    out = []
-    dt = _num(s, "dt")
-    out.append(skipped("dsmc_time_step", "no dt in the scene") if dt is None else
-               check("dsmc_time_step", dt, MAX_DSMC_DT, dt <= MAX_DSMC_DT,
-                     f"δt = {dt:.3g} mean free times 1/ν_M"))
-    cell = _num(g, "cell_size_mfp")
-    out.append(skipped("dsmc_cell_size", "homogeneous Enskog DSMC: no spatial cells")
-               if cell is None else check("dsmc_cell_size", cell, 1.0, cell <= 1.0,
-                                          f"cell size {cell:.3g} mean free paths"))
-    out.append(lambda_window(doc))
-    return out
+    return [_bound("dsmc_time_step", _num(doc.get("scene"), "dt"), MAX_DSMC_DT, True,
+                   "δt = {v:.3g} mean free times 1/ν_M", "no dt in the scene"),
+            _bound("dsmc_cell_size", _num(doc.get("diagnostics"), "cell_size_mfp"), 1.0, True,
+                   "cell size {v:.3g} mean free paths",
+                   "homogeneous Enskog DSMC: no spatial cells"),
+            lambda_window(doc)]
 
 
 def lambda_window(doc: Mapping) -> Check:
@@ -431,6 +450,76 @@ def lambda_window(doc: Mapping) -> Check:
                  f"(need {nb}); mean λ/l0 {lam if lam is None else f'{lam:.3g}'}")
 
 
+def green_kubo_limit(max_bias: float | None = None) -> float:
+    """Largest Δt/τ whose trapezoid Green–Kubo bias is at most ``max_bias`` (default the VACF
+    analysis' own :data:`hybridshear.analysis.vacf.GK_MAX_BIAS`)."""
+    from hybridshear.analysis.vacf import GK_MAX_BIAS, trapezoid_bias
+    b = GK_MAX_BIAS if max_bias is None else max_bias
+    lo, hi = 0.0, 20.0
+    for _ in range(60):  # trapezoid_bias increases with Δt/τ
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if trapezoid_bias(mid) <= b else (lo, mid)
+    return lo
+
+
+def analysis(doc: Mapping) -> list[Check]:
+    """Checks of an ``analyze`` document: frames per block, the VACF sampling of each Green–Kubo
+    integral, the MSD fit window (start in VACF decay times, linearity) and the decorrelation of
+    the per-block D."""
+    g = doc.get("diagnostics") or {}
+    g = g if isinstance(g, Mapping) else {}
+    a = (doc.get("scene") or {}).get("analysis") or {}
+    out: list[Check] = []
+    nf, nb = _num(g, "n_frames"), _num(a, "n_blocks")
+    out.append(_bound("analysis_frames", nf / nb if nf is not None and nb else None,
+                      MIN_FRAMES_PER_BLOCK, False, "{v:.3g} frames per block"
+                      f" ({int(nf or 0)} frames, {int(nb or 0)} blocks)",
+                      "no frame or block count in the document"))
+    res = g.get("green_kubo_resolution")
+    lim = green_kubo_limit()
+    taus = []
+    for k in ("xx", "yy", "zz"):
+        r = _num(res, k) if isinstance(res, Mapping) else None
+        gk = (doc.get("observables") or {}).get("vacf_green_kubo")
+        if r is None and isinstance(gk, Mapping) and k in gk:
+            r = math.inf  # a VACF without a finite decay rate: ψ(Δt) ≤ 0 (stored as null)
+        if r is not None and math.isinf(r):
+            r = 1e300  # ψ(Δt) ≤ 0: not resolved at all
+        out.append(_bound(f"green_kubo_{k}", r, lim, True,
+                          "VACF decay sampled at Δt/τ = {v:.3g} per frame interval",
+                          "no VACF in the document"))
+        dt = _num(g, "frame_dt")
+        if r is not None and r > 0 and dt:
+            taus.append(dt / r)
+    fr = g.get("msd_fit_range")
+    d_blocks = g.get("D_blocks") if isinstance(g.get("D_blocks"), Mapping) else {}
+    if not isinstance(fr, (list, tuple)) or len(fr) != 2:
+        out.append(skipped("msd_fit_start", "no MSD in the document"))
+    elif not taus:
+        out.append(skipped("msd_fit_start", "no VACF decay time in the document (--what vacf)"))
+    else:
+        tau = max(taus)
+        out.append(check("msd_fit_start", fr[0] / tau, MIN_FIT_START_TAU,
+                         fr[0] / tau >= MIN_FIT_START_TAU,
+                         f"MSD fitted from t = {fr[0]:.3g}, {fr[0] / tau:.3g} VACF decay times "
+                         f"(τ = {tau:.3g})"))
+    change = g.get("msd_slope_change") if isinstance(g.get("msd_slope_change"), Mapping) else {}
+    for k in ("xx", "yy", "zz"):
+        c = _num(change, k)
+        out.append(_bound(f"msd_linearity_{k}", None if c is None else abs(c),
+                          MAX_MSD_SLOPE_CHANGE, True, "MSD_" + k + " slope changes by {v:.3g}"
+                          " (relative) between the halves of the fit window",
+                          "no MSD slope change in the document"))
+        y = _finite(d_blocks[k]) if k in d_blocks else None
+        if y is None:
+            out.append(skipped(f"decorrelation_D_{k}", "no per-block D in the document"))
+        else:
+            d = stats.decorrelation(y)
+            out.append(check(f"decorrelation_D_{k}", d["z"], d["threshold"], d["trusted"],
+                             d["why"]))
+    return out
+
+
 # ----------------------------------------------------------------------- verdicts --
 #: the check groups (what a registry entry's ``checks`` names) → the functions that make them
 GROUPS: dict[str, Any] = {
@@ -444,6 +533,7 @@ GROUPS: dict[str, Any] = {
     "lambda_window": lambda doc, series: [lambda_window(doc)] if _driven(doc) else [],
     "soft_contacts": lambda doc, series: lammps(doc),
     "dsmc_resolution": lambda doc, series: [c for c in dsmc(doc) if c["name"] != "lambda_window"],
+    "analysis": lambda doc, series: analysis(doc),
 }
 
 

@@ -296,3 +296,55 @@ def test_judged_fills_a_plain_dict():
     out = C.judged(d)
     assert out["status"] == "warning" and "ordering_Q6" in out["reason"]
     assert d["status"] == "ok" and "checks" not in d
+
+
+# ----------------------------------------------------------------- analyze documents --
+def _analysis_doc(**diag):
+    d = {"n_frames": 200, "frame_dt": 0.1,
+         "green_kubo_resolution": {"xx": 0.1, "yy": 0.1, "zz": 0.1},
+         "msd_fit_range": [6.0, 20.0], "msd_slope_change": {"xx": 0.01, "yy": -0.02, "zz": 0.0},
+         "D_blocks": {k: [0.10, 0.11, 0.09, 0.105, 0.095] for k in ("xx", "yy", "zz")}}
+    d.update(diag)
+    return {"method": "edmd", "status": "ok", "scene": {"analysis": {"n_blocks": 5}},
+            "observables": {"vacf_green_kubo": {"xx": 0.1, "yy": 0.1, "zz": 0.1}},
+            "errors": {}, "diagnostics": d}
+
+
+def test_green_kubo_limit_is_where_the_trapezoid_bias_reaches_five_percent():
+    from hybridshear.analysis.vacf import trapezoid_bias
+    lim = C.green_kubo_limit()
+    assert trapezoid_bias(lim) == pytest.approx(0.05, rel=1e-9)
+    assert lim == pytest.approx(0.77, abs=0.01)
+
+
+def test_a_well_sampled_analysis_passes_every_check():
+    checks, status = C.judge(_analysis_doc(), groups=("analysis",))
+    names = {c["name"] for c in checks}
+    assert {"analysis_frames", "green_kubo_xx", "msd_fit_start", "msd_linearity_yy",
+            "decorrelation_D_zz"} <= names
+    assert status == "ok", [c for c in checks if c["passed"] is False]
+
+
+@pytest.mark.parametrize("diag, failing", [
+    ({"n_frames": 30}, "analysis_frames"),                                   # 6 frames per block
+    ({"green_kubo_resolution": {"xx": 2.0, "yy": 0.1, "zz": 0.1}}, "green_kubo_xx"),
+    ({"green_kubo_resolution": {"xx": None, "yy": 0.1, "zz": 0.1}}, "green_kubo_xx"),  # ψ ≤ 0
+    ({"msd_fit_range": [2.0, 20.0]}, "msd_fit_start"),                      # 2 decay times
+    ({"msd_slope_change": {"xx": 0.5, "yy": 0.0, "zz": 0.0}}, "msd_linearity_xx"),
+    ({"D_blocks": {"xx": [0.1, 0.1, 0.1, 0.1, 0.1], "yy": list(range(1, 13)),
+                   "zz": [0.1, 0.12, 0.09, 0.11]}}, "decorrelation_D_yy"),  # a trend
+])
+def test_each_analysis_check_catches_its_case(diag, failing):
+    checks, status = C.judge(_analysis_doc(**diag), groups=("analysis",))
+    bad = [c["name"] for c in checks if c["passed"] is False]
+    assert status == "warning" and bad == [failing], checks
+
+
+def test_analysis_checks_without_the_data_are_skipped_with_a_reason():
+    doc = _analysis_doc()
+    doc["diagnostics"] = {"n_frames": 100}
+    doc["observables"] = {}
+    checks, status = C.judge(doc, groups=("analysis",))
+    assert status == "ok"
+    assert all(c["why"] for c in checks)
+    assert [c["name"] for c in checks if c["passed"] is not None] == ["analysis_frames"]

@@ -160,6 +160,36 @@ def test_scene_any_n_and_kinds():
     assert DSMCScene().to_dict()["method"] == "dsmc"
 
 
+@pytest.mark.parametrize("replicas", [1, 2])
+def test_steady_run_carries_its_block_series_and_is_judged_on_them(replicas):
+    """The per-block T and shear stress of the production window (replica-averaged block by
+    block) are in the document, so the steady-state and decorrelation checks run on them
+    instead of being skipped."""
+    sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=0.8, drive="none", n_particles=500,
+                                   equilibrate=10, produce=40, n_blocks=5, seed=7,
+                                   n_replicas=replicas)).run()
+    doc = sim.result()
+    blocks = doc["diagnostics"]["blocks"]
+    assert {len(v) for v in blocks.values()} == {5}
+    # block means of the window rows: their mean is the window mean of the same row series
+    # (blocks of equal length within one row)
+    assert np.mean(blocks["T"]) == pytest.approx(doc["observables"]["T"], rel=1e-2)
+    assert np.mean(blocks["shear_stress"]) == pytest.approx(
+        sim.estimate_of(sim._row_shear_stress)[0], rel=1e-2)
+    by = {c["name"]: c for c in doc["checks"]}
+    for name in ("steady_state_T", "steady_state_shear_stress", "decorrelation_T",
+                 "decorrelation_shear_stress", "equilibration_T"):
+        assert by[name]["passed"] is not None, by[name]
+
+
+def test_hcs_and_driven_runs_have_no_block_series():
+    for kw in (dict(shear_rate=0.0, equilibrate=2, produce=5), dict(drive="antidrag")):
+        sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=0.8, n_particles=300, n_blocks=4, seed=1,
+                                       max_collisions=30, **kw)).run()
+        assert sim.block_series() == {}
+        assert "blocks" not in sim.result()["diagnostics"]
+
+
 # ===================================================================== slow physics checks ====
 def _run(**kw):
     return DSMCSimulation(DSMCScene(**kw)).run()

@@ -104,8 +104,51 @@ def test_sheared_run_result_document(tmp_path):
     assert doc["cost"]["wall_s_per_strain"] > 0
     frames = (tmp_path / "t.dump").read_text().count("ITEM: TIMESTEP")
     assert frames >= 3
+    # the dashpot's dissipation, measured from the pair forces, and the per-block series of the
+    # steady-state checks (which now run instead of being skipped)
+    assert o["dissipation"] > 0 and doc["errors"]["dissipation"] > 0
+    assert {len(v) for v in d["blocks"].values()} == {scene.n_blocks}
+    assert np.mean(d["blocks"]["T"]) == pytest.approx(o["T"], rel=1e-9)
+    assert np.mean(d["blocks"]["shear_stress"]) == pytest.approx(o["shear_stress"], rel=1e-9)
+    names = {c["name"]: c for c in doc["checks"]}
+    for name in ("energy_balance", "steady_state_T", "decorrelation_shear_stress"):
+        assert names[name]["passed"] is not None, names[name]
     header = (tmp_path / "t.dump").read_text().split("ITEM: ATOMS", 1)[1].splitlines()[0].split()
     assert header == "id type x y z ix iy iz vx vy vz omegax omegay omegaz radius".split()
+
+
+def _damped_contact_pairs(path, e_n, k, v0, samples):
+    """``usf.pairs`` of one head-on Hooke–dashpot contact, solved in closed form: overlap
+    δ(t) = (v0/ω) e^{−ζω0 t} sin ωt, normal force k δ + η δ' (m_eff = 1/2)."""
+    zeta = -math.log(e_n) / math.sqrt(math.pi ** 2 + math.log(e_n) ** 2)
+    w0 = math.sqrt(k / 0.5)
+    w = w0 * math.sqrt(1 - zeta ** 2)
+    eta = 2 * zeta * math.sqrt(0.5 * k)
+    tc = math.pi / w
+    dt = tc / samples
+    with open(path, "w") as fh:
+        for i in range(samples):
+            t = (i + 0.5) * dt
+            d = v0 / w * math.exp(-zeta * w0 * t) * math.sin(w * t)
+            dd = v0 * math.exp(-zeta * w0 * t) * (math.cos(w * t)
+                                                  - zeta * w0 / w * math.sin(w * t))
+            fh.write(f"ITEM: TIMESTEP\n{i}\nITEM: NUMBER OF ENTRIES\n1\nITEM: BOX BOUNDS pp pp pp\n"
+                     f"0 1\n0 1\n0 1\nITEM: ENTRIES c_pf[1] c_pf[2]\n"
+                     f"{1 - d!r} {k * d + eta * dd!r}\n")
+    return dt
+
+
+@pytest.mark.parametrize("e_n", [0.5, 0.9, 0.99])
+def test_dashpot_power_integrates_to_the_energy_the_restitution_removes(tmp_path, e_n):
+    """Σ (F − k δ)²/η_n over a contact, times the sampling interval, is the kinetic energy a
+    head-on collision of restitution e loses: ½ m_eff v0² (1 − e²)."""
+    from hybridshear.lammps.runner import _read_pair_dissipation, dashpot_coefficient
+    k, v0 = 1e4, 1.3
+    dt = _damped_contact_pairs(tmp_path / "usf.pairs", e_n, k, v0, 4000)
+    steps, power = _read_pair_dissipation(tmp_path / "usf.pairs", k, dashpot_coefficient(e_n, k))
+    assert steps.tolist() == list(range(4000))
+    assert power.sum() * dt == pytest.approx(0.5 * 0.5 * v0 ** 2 * (1 - e_n ** 2), rel=1e-4)
+    assert dashpot_coefficient(1.0, k) == 0.0
 
 
 def test_time_step_too_large_is_a_failed_document():

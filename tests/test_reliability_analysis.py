@@ -93,6 +93,46 @@ def test_analyze_puts_the_refusal_in_notes(tmp_path, capsys):
     assert any("Green-Kubo D_xx not given" in n for n in doc["diagnostics"]["notes"])
 
 
+def test_analyze_documents_judge_themselves(tmp_path, capsys):
+    """An ``analyze`` document carries ``checks`` and a ``status`` like a run's: a VACF whose decay
+    the frames resolve is ``ok``; one they do not resolve is a ``warning`` naming the check, also
+    on stderr."""
+    import json
+    for name, dt, status in (("fine", 0.25 * TAU, "ok"), ("coarse", 2.0 * TAU, "warning")):
+        p = tmp_path / f"{name}.h5"
+        _ou_h5md(p, dt=dt, n_frames=100, N_OU=100)
+        out = tmp_path / f"{name}.json"
+        assert main(["analyze", str(p), "--what", "vacf", "--json", str(out), "--quiet"]) == 0
+        doc = json.loads(out.read_text())
+        by = {c["name"]: c for c in doc["checks"]}
+        assert doc["status"] == status, doc["checks"]
+        assert by["analysis_frames"]["passed"] is True
+        assert by["msd_fit_start"]["passed"] is None  # no MSD asked for
+        err = capsys.readouterr().err
+        if status == "warning":
+            assert {"green_kubo_xx", "green_kubo_yy", "green_kubo_zz"} <= set(
+                doc["reason"].removeprefix("failed checks: ").split(", "))
+            assert "warning: failed checks: green_kubo_xx" in err
+        else:
+            assert all(by[f"green_kubo_{k}"]["passed"] for k in ("xx", "yy", "zz"))
+
+
+def test_analyze_judges_the_msd_of_sheared_brownian_walkers(tmp_path):
+    """Exact diffusion: the MSD is a straight line over the fit window and the per-block D are
+    independent, so the MSD checks pass; the VACF of the walkers' velocities is not asked for."""
+    import json
+    p = tmp_path / "bw.h5"
+    write_h5md(p, sheared_brownian_frames(200, 400, dt=0.1, seed=5), 1.0)
+    out = tmp_path / "bw.json"
+    assert main(["analyze", str(p), "--what", "msd", "--json", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    by = {c["name"]: c for c in doc["checks"]}
+    for k in ("xx", "yy", "zz"):
+        assert by[f"msd_linearity_{k}"]["passed"] is True, by[f"msd_linearity_{k}"]
+        assert by[f"decorrelation_D_{k}"]["passed"] is not False
+    assert doc["status"] == "ok"
+
+
 # ------------------------------------------------------------------------ bad input files
 def _frames(n=30, frames=10):
     return list(sheared_brownian_frames(n, frames, box=(5.0, 5.0, 5.0), dt=0.1, seed=2))

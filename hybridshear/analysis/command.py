@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridshear.checks import finish, warn
 from hybridshear.errors import InputError
 from hybridshear.progress import add_progress_flags, wanted
 
@@ -110,6 +111,25 @@ def _run_open(u, meta, what, start, stop, step, n_blocks, fit_range, isf_multipl
     return dict(coll.results), meta, coll
 
 
+def msd_slope_change(time, msd: dict, fit_range) -> dict[str, float | None]:
+    """(D_late − D_early)/D of each diagonal MSD component: the slopes fitted to the first and the
+    second half of the lags in the fit window, relative to the slope over the whole window (0 for
+    a straight line; None with fewer than 3 lags in a half)."""
+    t = np.asarray(time, dtype=float)
+    win = np.flatnonzero((t >= fit_range[0] - 1e-12) & (t <= fit_range[1] + 1e-12))
+    half = win.size // 2
+    out: dict[str, float | None] = {}
+    for k in ("xx", "yy", "zz"):
+        y = np.asarray(msd[k], dtype=float)
+        if half < 3 or k not in msd:
+            out[k] = None
+            continue
+        early, late, whole = (np.polyfit(t[w], y[w], 1)[0]
+                              for w in (win[:half], win[half:], win))
+        out[k] = float((late - early) / whole) if whole != 0 else None
+    return out
+
+
 def _summary(results: dict[str, Any], meta) -> tuple[dict, dict, dict]:
     from hybridshear.analysis.base import log_sample
     obs: dict[str, Any] = {}
@@ -139,6 +159,8 @@ def _summary(results: dict[str, Any], meta) -> tuple[dict, dict, dict]:
             obs["msd_raw"] = {"time": m["time"][idx], **{k: v[idx] for k, v in m["raw"].items()}}
         diag["msd_fit_range"] = m["fit_range"]
         diag["nonaffine_source"] = m["source"]
+        diag["D_blocks"] = {k: np.asarray(v).tolist() for k, v in m["D_blocks"].items()}
+        diag["msd_slope_change"] = msd_slope_change(m["time"], m["msd"], m["fit_range"])
     if "isf" in results:
         s = results["isf"]
         for d in ("yy", "zz"):
@@ -157,6 +179,8 @@ def _summary(results: dict[str, Any], meta) -> tuple[dict, dict, dict]:
         idx = log_sample(len(v["time"]))
         obs["vacf"] = {"time": v["time"][idx], **{k: v["psi"][k][idx] for k in v["psi"]}}
         obs["vacf_green_kubo"] = dict(v["green_kubo"])
+        diag["green_kubo_resolution"] = dict(v["green_kubo_resolution"])
+        diag["frame_dt"] = float(v["time"][1]) if len(v["time"]) > 1 else None
     if "order" in results:
         o = results["order"]
         obs["Q6"], obs["q6"] = o["Q6"], o["q6"]
@@ -216,6 +240,8 @@ def main(ns: argparse.Namespace) -> int:
     if ns.plot:
         diag["plots"] = _plots(coll, Path(ns.plot))
         doc["diagnostics"]["plots"] = diag["plots"]
+    # the analysis judges itself as a run does (checks.analysis: frames, VACF sampling, MSD fit)
+    finish(doc, groups=("analysis",))
     if ns.json:
         write_result(ns.json, doc)
     line = [f"frames={coll.n_frames}"]
@@ -227,5 +253,6 @@ def main(ns: argparse.Namespace) -> int:
     print(" ".join(line))
     for note in meta.notes:  # assumptions made while reading (e.g. dt inferred from the box tilt)
         print(f"hybridshear analyze: note: {note}", file=sys.stderr)
+    warn(doc, "hybridshear analyze")
     meta.close()
     return 0

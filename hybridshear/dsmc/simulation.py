@@ -330,18 +330,44 @@ class DSMCSimulation:
         vals = np.array([x.mean() for x in xs])
         return float(vals.mean()), float(stats.standard_error(vals))
 
+    # row-by-row shared observables of a steady run, in γ̇ = d = m = 1 units
+    def _row_T(self, ts: dict[str, np.ndarray]) -> np.ndarray:
+        """T = θ a² in every row."""
+        return ts["theta"] * self.scene.shear_rate ** 2
+
+    def _row_stress(self, ts: dict[str, np.ndarray], pre: tuple[str, ...], i: int,
+                    j: int) -> np.ndarray:
+        """P_ij (the parts named by the column prefixes ``pre``) = n T (P/nT) in every row."""
+        q = _PAIRS[_PAIR_INDEX.index((min(i, j), max(i, j)))]
+        return self.scene.number_density * self._row_T(ts) * sum(ts[p + q] for p in pre)
+
+    def _row_shear_stress(self, ts: dict[str, np.ndarray]) -> np.ndarray:
+        """−P_xy in every row."""
+        return -self._row_stress(ts, ("Pk_", "Pc_"), 0, 1)
+
+    def block_series(self) -> dict[str, list[float]]:
+        """Per-block T and shear stress of a steady run's production window: the ``n_blocks``
+        consecutive block means of each replica (the blocks of :func:`stats.block_error`),
+        averaged over the replicas block by block; empty for the other kinds of run."""
+        if self.scene.kind != "steady" or not self.replicas:
+            return {}
+        out: dict[str, list[float]] = {}
+        for key, row in (("T", self._row_T), ("shear_stress", self._row_shear_stress)):
+            per = []
+            for r in self.replicas:
+                x = np.asarray(row(r.time_series))[r.window]
+                if x.size < self.scene.n_blocks:
+                    return {}
+                per.append(stats.block_means(x, self.scene.n_blocks))
+            out[key] = [float(v) for v in np.mean(per, axis=0)]
+        return out
+
     def _steady_errors(self) -> dict[str, Any]:
         """Standard errors of the shared observables of a steady run, in γ̇ = d = m = 1 units,
         each from its own row-by-row series (T = θ a², P = n T (P/nT), ν from ν/ν_M)."""
         s = self.scene
-        a2, n, chi = s.shear_rate ** 2, s.number_density, float(chi_cs(s.phi))
-
-        def temp(ts):
-            return ts["theta"] * a2
-
-        def part(ts, pre, i, j):
-            q = _PAIRS[_PAIR_INDEX.index((min(i, j), max(i, j)))]
-            return n * temp(ts) * sum(ts[p + q] for p in pre)
+        n, chi = s.number_density, float(chi_cs(s.phi))
+        temp, part = self._row_T, self._row_stress
 
         def rate(ts):
             return ts["nu_over_nuM"] * 4.0 * math.sqrt(math.pi) * n * chi * np.sqrt(temp(ts))
@@ -349,7 +375,7 @@ class DSMCSimulation:
         err: dict[str, Any] = {"T": self.estimate_of(temp)[1]}
         err["pressure"] = self.estimate_of(
             lambda ts: sum(part(ts, ("Pk_", "Pc_"), i, i) for i in range(3)) / 3.0)[1]
-        err["shear_stress"] = self.estimate_of(lambda ts: -part(ts, ("Pk_", "Pc_"), 0, 1))[1]
+        err["shear_stress"] = self.estimate_of(self._row_shear_stress)[1]
         err["stress"] = {
             name: [[self.estimate_of(lambda ts, i=i, j=j: part(ts, pre, i, j))[1]
                     for j in range(3)] for i in range(3)]
@@ -456,5 +482,8 @@ class DSMCSimulation:
                 "max_mean_velocity_removed": max(r._mom_max for r in self.replicas),
                 "error_method": "replicas" if len(self.replicas) > 1 else
                 f"{s.n_blocks} blocks of the window"}
+        blocks = self.block_series()
+        if blocks:  # per-block series for the steady-state and decorrelation checks
+            diag["blocks"] = blocks
         scene = s.to_dict()
         return finish(make_result("dsmc", scene, obs, err, diag, cost, started=self._started))

@@ -154,6 +154,58 @@ def _read_histo_minima(path: Path) -> np.ndarray:
     return np.array(out)
 
 
+def dashpot_coefficient(e_n: float, stiffness: float, m_eff: float = 0.5) -> float:
+    """η_n of LAMMPS' Hooke contact with ``damping coeff_restitution``: 2 ζ √(m_eff k_n) with
+    ζ = −ln e / √(π² + ln² e) (the contact of the input script; 0 for e_n = 1)."""
+    le = -math.log(e_n)
+    return 2.0 * le / math.sqrt(math.pi ** 2 + le ** 2) * math.sqrt(m_eff * stiffness)
+
+
+def _read_pair_dissipation(path: Path, stiffness: float, eta: float) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """Steps and the dashpot power Σ_contacts (F − k_n (1 − r))²/η_n of each ``dump local``
+    snapshot of (r, F) pairs (``usf.pairs``; each step once).
+
+    F = k_n δ + η_n v_n for a Hooke contact with a linear dashpot, so F − k_n δ = η_n v_n and the
+    power η_n v_n² is its square over η_n.
+    """
+    steps: list[int] = []
+    power: list[float] = []
+    with open(path) as fh:
+        lines = iter(fh)
+        for line in lines:
+            if not line.startswith("ITEM: TIMESTEP"):
+                continue
+            step = int(next(lines))
+            next(lines)                      # ITEM: NUMBER OF ENTRIES
+            n = int(next(lines))
+            for _ in range(4):               # ITEM: BOX BOUNDS and its three lines
+                next(lines)
+            next(lines)                      # ITEM: ENTRIES ...
+            rf = np.array([next(lines).split() for _ in range(n)], dtype=float).reshape(n, 2)
+            fd = rf[:, 1] - stiffness * (1.0 - rf[:, 0])
+            if steps and steps[-1] == step:   # a snapshot written again at a run's start
+                continue
+            steps.append(step)
+            power.append(float(np.sum(fd * fd)) / eta if eta > 0 else 0.0)
+    return np.asarray(steps, dtype=np.int64), np.asarray(power)
+
+
+def _rows_of(steps: np.ndarray, row_steps: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Mean of the samples (``steps``, ``values``) inside each block row: row i averages the
+    samples with row_steps[i − 1] < step ≤ row_steps[i] (row 0: the block before row_steps[0])."""
+    width = row_steps[1] - row_steps[0] if row_steps.size > 1 else row_steps[0]
+    edges = np.concatenate([[row_steps[0] - width], row_steps])
+    idx = np.searchsorted(edges, steps, side="left") - 1
+    ok = (idx >= 0) & (idx < row_steps.size)
+    sums = np.bincount(idx[ok], weights=values[ok], minlength=row_steps.size)
+    counts = np.bincount(idx[ok], minlength=row_steps.size)
+    if np.any(counts == 0):
+        raise LammpsRunError("usf.pairs has no dissipation sample in some block: the pair dump "
+                             "and the block averages do not match")
+    return sums / counts
+
+
 def _log_info(log: Path) -> dict[str, Any]:
     """The ``HYBRIDSHEAR`` line, the loop times and the first ERROR line of a LAMMPS log."""
     info: dict[str, Any] = {"loops": {"equilibrate": [], "produce": []}}
@@ -291,6 +343,9 @@ class LammpsRun:
                                           + s.steps(s.produce_strain)) // 400)),
             "out": deck.PREFIX,
             "dump_every": "0", "restart": "1" if self.restart_in else "0",
+            # smooth contacts: pair forces for the dashpot's dissipation (rough ones also lose
+            # energy by Coulomb sliding, which the normal force does not give)
+            "diss_every": "0" if s.rough else str(self.overlap_every),
         }
         lcm = self.sample_every * self.overlap_every
         if nblock_steps < lcm:
@@ -458,6 +513,14 @@ class LammpsRun:
             raise LammpsRunError(f"closest approach {dmin:.4g} d: overlap {max_overlap:.3g} d > "
                                  f"{MAX_OVERLAP} d, the spheres are too soft for this flow "
                                  f"(raise --stiffness above {s.stiffness:.3g})")
+        # the dashpot's dissipation per volume and time, from the pair forces (independent of the
+        # stress: the energy-balance check compares it with −P_xy γ̇)
+        diss = None
+        if files.pairs.exists() and not s.rough:
+            eta = dashpot_coefficient(s.e_n, s.stiffness)
+            p_steps, p_power = _read_pair_dissipation(files.pairs, s.stiffness, eta)
+            rows = _rows_of(p_steps, ave[:, 0].astype(np.int64), p_power / volume)
+            diss = block_mean_se(rows, nb)
         # drift check: first vs second half of the production run, in units of the combined error
         half = ave.shape[0] // 2
         t1, e1 = block_mean_se(ave[:half, 1], max(2, nb // 2))
@@ -507,7 +570,14 @@ class LammpsRun:
             "volume": volume, "n_atoms": n_atoms,
             "lammps_command": deck.command_text(self.variables()),
             "collapse_guard_collisions": 0,
+            # per-block series for the steady-state and decorrelation checks: the n_blocks
+            # blocks the errors above come from
+            "blocks": {"T": equal_blocks(ave[:, 1], nb).tolist(),
+                       "shear_stress": (-equal_blocks(ave[:, 6], nb)).tolist()},
         }
+        if diss is not None:
+            observables["dissipation"], errors["dissipation"] = float(diss[0]), float(diss[1])
+            diagnostics["dissipation_samples"] = int(p_steps.size)
         cost = {
             "wall_s": wall, "cpu_s": cpu, "steps": int(eq_steps + prod_steps),
             "wall_s_equilibrate": eq_wall, "wall_s_produce": prod_wall,
