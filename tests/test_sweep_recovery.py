@@ -203,6 +203,51 @@ def test_abandoning_a_stuck_cluster_kills_its_workers_without_waiting_for_the_cl
             p.kill()
 
 
+def test_a_stuck_cluster_is_replaced_by_starting_the_new_one_before_closing_the_old(monkeypatch):
+    """The old cluster's close can hold distributed's process-wide LoopRunner lock for as long as
+    its stuck loop takes to join, and a new cluster's start waits for that lock: started after
+    the close (as before), the replacement hung and the soak test saw no worker for 60 s."""
+    order = []
+
+    class New:
+        def scale(self, n):
+            order.append(("scale", n))
+
+    class Old(_FakeCluster):
+        def close(self, timeout=None):
+            order.append("close old")
+
+    monkeypatch.setattr(runner, "local_cluster", lambda n: order.append("start new") or New())
+    monkeypatch.setattr(distributed, "Client", lambda c: order.append("client") or "client")
+    client, cluster = runner.replace_cluster(_StuckClient(), Old(2), 2)
+    assert isinstance(cluster, New) and client == "client"
+    assert order.index("start new") < order.index("close old")
+    assert order[-1] == ("scale", 2)
+
+
+def test_a_cluster_that_will_not_start_is_an_error_not_a_hang(monkeypatch):
+    monkeypatch.setattr(runner, "CLUSTER_START_TIMEOUT_S", 0.3)
+    monkeypatch.setattr(runner, "local_cluster", lambda n: time.sleep(3600))
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="cluster start took more than"):
+        runner.replace_cluster(_StuckClient(), _FakeCluster(2), 2, attempts=2)
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_worker_watch_counts_a_newly_opened_nanny_as_progress(monkeypatch):
+    """Under steady kills a new nanny's worker may die before the watch sees it alive; a nanny
+    the cluster opened since the last look is progress, not a stuck cluster."""
+    cl = _FakeCluster(2)
+    for nanny in cl.workers.values():
+        nanny.process.alive = False
+    monkeypatch.setattr(runner, "NO_WORKER_REBUILD_S", 0.0)
+    monkeypatch.setattr(runner, "RESTART_GRACE_S", 1e9)
+    w = runner.WorkerWatch(_FakeClient(0), cl, 2)
+    cl.workers[7] = _FakeNanny("Status.failed", alive=False)   # opened, and its worker died
+    assert w.check() is False
+    assert w.check() is True   # nothing new since: stuck
+
+
 def test_worker_watch_on_an_external_scheduler_only_warns(monkeypatch, capsys):
     monkeypatch.setattr(runner, "NO_WORKER_WARN_S", 0.0)
     w = runner.WorkerWatch(_FakeClient(0), None, 0)

@@ -110,6 +110,8 @@ ABANDON_TIMEOUT_S = 5.0
 SCHEDULER_TIMEOUT_S = 10.0
 #: seconds without any worker on an external scheduler before the sweep warns (it keeps waiting)
 NO_WORKER_WARN_S = 60.0
+#: seconds a new LocalCluster (or its client) may take to start when a stuck one is replaced
+CLUSTER_START_TIMEOUT_S = 60.0
 #: a point whose worker is lost is resubmitted this many times (each submission allows Dask's
 #: ``distributed.scheduler.allowed-failures`` worker deaths) before it is recorded as failed
 MAX_RESUBMITS = 3
@@ -173,6 +175,7 @@ class WorkerWatch:
         self._short_since: float | None = None
         self._none_since: float | None = None
         self._unconnected: dict[Any, tuple[str, float]] = {}
+        self._seen: set[int] = {id(w) for w in list(getattr(cluster, "workers", {}).values())}
         self._warned = 0.0
 
     def _connected(self) -> set | None:
@@ -245,9 +248,12 @@ class WorkerWatch:
         now = time.monotonic()
         connected = self._connected()
         n = 0 if connected is None else len(connected)
-        starting = self.cluster is not None and any(
-            _nanny_state(w) == "starting" for w in list(getattr(self.cluster, "workers",
-                                                                 {}).values()))
+        nannies = list(getattr(self.cluster, "workers", {}).values()) if self.cluster else []
+        # a nanny the cluster opened since the last look is progress too: under steady kills a
+        # new nanny's worker may die before any look sees it alive
+        fresh = {id(w) for w in nannies} - self._seen
+        self._seen = {id(w) for w in nannies}
+        starting = bool(fresh) or any(_nanny_state(w) == "starting" for w in nannies)
         self._none_since = None if (n or starting) else (self._none_since or now)
         short = n < self.wanted if self.cluster is not None else n == 0
         if not short:
@@ -285,33 +291,94 @@ def _pid_gone(pid: int) -> bool:
         return True
 
 
-def abandon_cluster(client, cluster, timeout: float = ABANDON_TIMEOUT_S) -> None:
-    """Close ``client`` and ``cluster`` without waiting more than ``timeout`` seconds, then kill
-    the worker processes the cluster started (so that no old worker keeps a point's lock).
+def _stop_restarts(cluster) -> None:
+    """Tell every nanny of ``cluster`` that it is closing, so that none restarts its worker when
+    the worker is killed (``Nanny._on_worker_exit`` restarts only a nanny not closing)."""
+    from distributed.core import Status
+    for w in list(getattr(cluster, "workers", {}).values()):
+        with contextlib.suppress(Exception):
+            w.status = Status.closing
 
-    The close runs in a daemon thread: a cluster stuck in a nanny's start or close may never
-    finish it, and the sweep goes on with a new cluster after ``timeout`` whatever it does.  The
-    processes killed are those the nannies had before the close and after it (a nanny may have
-    restarted its worker meanwhile)."""
+
+def abandon_cluster(client, cluster, timeout: float = ABANDON_TIMEOUT_S) -> None:
+    """Stop a stuck cluster's nannies from restarting workers, kill its worker processes (so that
+    no old worker keeps a point's lock), and close ``client`` and ``cluster`` in a daemon thread,
+    waiting for that at most ``timeout`` seconds.
+
+    The close may never finish (a cluster stuck in a nanny's start or close), and while it runs
+    it can hold distributed's process-wide ``LoopRunner`` lock (its loop's stop joins the loop
+    thread with that lock held), which a new cluster's start needs: so the new cluster is
+    started *before* this is called, and the close is left to its thread."""
     import signal
     import threading
+    _stop_restarts(cluster)
     pids = _worker_pids(cluster)
-
-    def close():
-        with contextlib.suppress(Exception):
-            client.close(timeout=timeout / 2)
-        with contextlib.suppress(Exception):
-            cluster.close(timeout=timeout / 2)
-    t = threading.Thread(target=close, daemon=True, name="hybridshear-abandon-cluster")
-    t.start()
-    t.join(timeout)
-    pids = sorted(set(pids) | set(_worker_pids(cluster)))
     for pid in pids:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.kill(pid, signal.SIGKILL)
+
+    def close():
+        with contextlib.suppress(Exception):
+            client.close(timeout=timeout)
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=timeout)
+    t = threading.Thread(target=close, daemon=True, name="hybridshear-abandon-cluster")
+    t.start()
+    t.join(timeout)
+    # a worker started while the nannies were being told to stop
+    late = sorted(set(_worker_pids(cluster)) - set(pids))
+    for pid in late:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.kill(pid, signal.SIGKILL)
+    pids += late
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and not all(_pid_gone(p) for p in pids):
         time.sleep(0.1)
+
+
+def _bounded(fn, timeout: float, what: str):
+    """``fn()`` in a daemon thread; its result, or RuntimeError when it takes over ``timeout``
+    seconds (the thread is left behind)."""
+    import threading
+    box: dict[str, Any] = {}
+
+    def target():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # pragma: no cover - re-raised below
+            box["error"] = exc
+    t = threading.Thread(target=target, daemon=True, name=f"hybridshear-{what}")
+    t.start()
+    t.join(timeout)
+    if t.is_alive():
+        raise RuntimeError(f"{what} took more than {timeout:.0f} s")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def replace_cluster(client, cluster, wanted: int, attempts: int = CLUSTER_START_ATTEMPTS):
+    """A new LocalCluster (started without nannies, then scaled to ``wanted``) and its client for
+    a stuck ``cluster``, which is then abandoned (:func:`abandon_cluster`).  Each start is
+    bounded by ``CLUSTER_START_TIMEOUT_S``."""
+    _stop_restarts(cluster)
+    last: BaseException | None = None
+    for _ in range(attempts):
+        try:
+            new = _bounded(lambda: local_cluster(0), CLUSTER_START_TIMEOUT_S, "cluster start")
+            new_client = _bounded(lambda: __import__("distributed").Client(new),
+                                  CLUSTER_START_TIMEOUT_S, "client start")
+            break
+        except Exception as exc:
+            last = exc
+    else:
+        raise RuntimeError(f"could not replace the stuck LocalCluster in {attempts} attempts: "
+                           f"{last}") from last
+    abandon_cluster(client, cluster)
+    # no nanny at start (a worker killed while the cluster starts would fail the start): the
+    # watch brings the new cluster to strength
+    new.scale(wanted)
+    return new_client, new
 
 
 def _record_lost(store: Store, key: str, sc: Scene, exc: BaseException, attempts: int) -> dict:
@@ -436,13 +503,8 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
                     # (they resume from their checkpoints; the old workers are killed first, so
                     # no point's lock is held by them)
                     restarts = watch.restarts
-                    abandon_cluster(own_client, own_cluster)
-                    own_client = own_cluster = None
-                    # no nanny at start (a worker killed while the cluster starts would fail the
-                    # start): the watch brings the new cluster to strength
-                    own_cluster = local_cluster(0)
-                    own_cluster.scale(wanted)
-                    own_client = client = Client(own_cluster)
+                    own_client, own_cluster = replace_cluster(own_client, own_cluster, wanted)
+                    client = own_client
                     generation[0] += 1
                     rep.cluster_restarts += 1
                     keys = list(pending.values())
