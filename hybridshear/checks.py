@@ -54,7 +54,9 @@ MIN_FRAMES_PER_BLOCK = 10
 #: analyze: smallest MSD fit start in VACF decay times τ: for ψ = exp(−t/τ) the MSD slope at t is
 #: 2D(1 − e^{−t/τ}), so a fit from ≥ ln(100) τ is within 1 % of the diffusive slope
 MIN_FIT_START_TAU = math.log(100.0)
-#: analyze: largest relative change of the MSD slope between the two halves of the fit window
+#: analyze: largest relative change of the MSD slope between the two halves of the fit window:
+#: good runs give ≤ 0.085 (EDMD, N = 256, φ 0.3–0.5, e_n 0.7–0.9, default window) and ≤ 0.01
+#: (sheared Brownian walkers); for ψ = exp(−t/τ) a window [t0, 5 t0] gives 0.2 at t0 = 0.8 τ
 MAX_MSD_SLOPE_CHANGE = 0.2
 #: DSMC: largest time step in mean free times (speed_accuracy at φ = 0.3: δt = 0.3 puts −P_xy
 #: +3.1 % (4.5 σ) and T +1.5 % (2.9 σ) off EDMD; δt ≤ 0.1 within 1.1 σ)
@@ -109,7 +111,9 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
     "msd_fit_start": (f"t_min/τ ≥ ln 100 = {MIN_FIT_START_TAU:.2f}", "exact for ψ = exp(−t/τ): "
                       "the MSD slope from t_min on is within e^{−t_min/τ} ≤ 1 % of 2D"),
     "msd_linearity": (f"|ΔD/D| between the window halves ≤ {MAX_MSD_SLOPE_CHANGE}",
-                      "measured: good runs (see tests/test_analysis_checks.py)"),
+                      "measured: good runs ≤ 0.085 (3 EDMD trajectories, N = 256, φ 0.3–0.5) and "
+                      "≤ 0.01 (sheared Brownian walkers); an exponential VACF gives 0.2 for a "
+                      "window [t0, 5 t0] from t0 = 0.8 τ"),
     "decorrelation_D": ("lag-1 z ≤ z(1−α)", "statistical, as decorrelation_T, on the "
                         "per-block D of the MSD"),
     "lambda_window": ("every replica has ≥ n_blocks rows at λ/l0 ≤ lambda_window",
