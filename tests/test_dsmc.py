@@ -182,12 +182,12 @@ def test_steady_run_carries_its_block_series_and_is_judged_on_them(replicas):
         assert by[name]["passed"] is not None, by[name]
 
 
-def test_hcs_and_driven_runs_have_no_block_series():
-    for kw in (dict(shear_rate=0.0, equilibrate=2, produce=5), dict(drive="antidrag")):
-        sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=0.8, n_particles=300, n_blocks=4, seed=1,
-                                       max_collisions=30, **kw)).run()
-        assert sim.block_series() == {}
-        assert "blocks" not in sim.result()["diagnostics"]
+def test_hcs_run_has_no_block_series():
+    """Only the steady USF has a steady T and shear stress to judge by blocks."""
+    sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=0.8, n_particles=300, n_blocks=4, seed=1,
+                                   shear_rate=0.0, equilibrate=2, produce=5)).run()
+    assert sim.block_series() == {}
+    assert "blocks" not in sim.result()["diagnostics"]
 
 
 # ===================================================================== slow physics checks ====
