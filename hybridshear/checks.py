@@ -55,8 +55,8 @@ MIN_FRAMES_PER_BLOCK = 10
 #: 2D(1 − e^{−t/τ}), so a fit from ≥ ln(100) τ is within 1 % of the diffusive slope
 MIN_FIT_START_TAU = math.log(100.0)
 #: analyze: largest relative change of the MSD slope between the two halves of the fit window:
-#: good runs give ≤ 0.085 (EDMD, N = 256, φ 0.3–0.5, e_n 0.7–0.9, default window) and ≤ 0.01
-#: (sheared Brownian walkers); for ψ = exp(−t/τ) a window [t0, 5 t0] gives 0.2 at t0 = 0.8 τ
+#: good runs give ≤ 0.085 (EDMD, N = 256, φ 0.3–0.5, e_n 0.7–0.9, default window) and ≤ 0.071
+#: (sheared Brownian walkers, 8 seeds × 3 components, median 0.019); for ψ = exp(−t/τ) a window [t0, 5 t0] gives 0.2 at t0 = 0.8 τ
 MAX_MSD_SLOPE_CHANGE = 0.2
 #: DSMC: largest time step in mean free times (speed_accuracy at φ = 0.3: δt = 0.3 puts −P_xy
 #: +3.1 % (4.5 σ) and T +1.5 % (2.9 σ) off EDMD; δt ≤ 0.1 within 1.1 σ)
@@ -112,7 +112,7 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                       "the MSD slope from t_min on is within e^{−t_min/τ} ≤ 1 % of 2D"),
     "msd_linearity": (f"|ΔD/D| between the window halves ≤ {MAX_MSD_SLOPE_CHANGE}",
                       "measured: good runs ≤ 0.085 (3 EDMD trajectories, N = 256, φ 0.3–0.5) and "
-                      "≤ 0.01 (sheared Brownian walkers); an exponential VACF gives 0.2 for a "
+                      "≤ 0.071 (sheared Brownian walkers, 8 seeds); an exponential VACF gives 0.2 for a "
                       "window [t0, 5 t0] from t0 = 0.8 τ"),
     "decorrelation_D": ("lag-1 z ≤ z(1−α)", "statistical, as decorrelation_T, on the "
                         "per-block D of the MSD"),
