@@ -454,18 +454,6 @@ def lambda_window(doc: Mapping) -> Check:
                  f"(need {nb}); mean λ/l0 {lam if lam is None else f'{lam:.3g}'}")
 
 
-def green_kubo_limit(max_bias: float | None = None) -> float:
-    """Largest Δt/τ whose trapezoid Green–Kubo bias is at most ``max_bias`` (default the VACF
-    analysis' own :data:`hybridshear.analysis.vacf.GK_MAX_BIAS`)."""
-    from hybridshear.analysis.vacf import GK_MAX_BIAS, trapezoid_bias
-    b = GK_MAX_BIAS if max_bias is None else max_bias
-    lo, hi = 0.0, 20.0
-    for _ in range(60):  # trapezoid_bias increases with Δt/τ
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if trapezoid_bias(mid) <= b else (lo, mid)
-    return lo
-
-
 def analysis(doc: Mapping) -> list[Check]:
     """Checks of an ``analyze`` document: frames per block, the VACF sampling of each Green–Kubo
     integral, the MSD fit window (start in VACF decay times, linearity) and the decorrelation of
@@ -480,7 +468,9 @@ def analysis(doc: Mapping) -> list[Check]:
                       f" ({int(nf or 0)} frames, {int(nb or 0)} blocks)",
                       "no frame or block count in the document"))
     res = g.get("green_kubo_resolution")
-    lim = green_kubo_limit()
+    # the Δt/τ at which the trapezoid bias reaches the VACF analysis' limit (the analysis writes
+    # it: checks does not import the analysis layer)
+    lim = _num(g, "green_kubo_max_resolution")
     taus = []
     for k in ("xx", "yy", "zz"):
         r = _num(res, k) if isinstance(res, Mapping) else None
@@ -489,9 +479,9 @@ def analysis(doc: Mapping) -> list[Check]:
             r = math.inf  # a VACF without a finite decay rate: ψ(Δt) ≤ 0 (stored as null)
         if r is not None and math.isinf(r):
             r = 1e300  # ψ(Δt) ≤ 0: not resolved at all
-        out.append(_bound(f"green_kubo_{k}", r, lim, True,
+        out.append(_bound(f"green_kubo_{k}", r if lim is not None else None, lim, True,
                           "VACF decay sampled at Δt/τ = {v:.3g} per frame interval",
-                          "no VACF in the document"))
+                          "no VACF (or no Green–Kubo limit) in the document"))
         dt = _num(g, "frame_dt")
         if r is not None and r > 0 and dt:
             taus.append(dt / r)

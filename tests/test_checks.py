@@ -302,6 +302,7 @@ def test_judged_fills_a_plain_dict():
 def _analysis_doc(**diag):
     d = {"n_frames": 200, "frame_dt": 0.1,
          "green_kubo_resolution": {"xx": 0.1, "yy": 0.1, "zz": 0.1},
+         "green_kubo_max_resolution": 0.77,
          "msd_fit_range": [6.0, 20.0], "msd_slope_change": {"xx": 0.01, "yy": -0.02, "zz": 0.0},
          "D_blocks": {k: [0.10, 0.11, 0.09, 0.105, 0.095] for k in ("xx", "yy", "zz")}}
     d.update(diag)
@@ -311,8 +312,9 @@ def _analysis_doc(**diag):
 
 
 def test_green_kubo_limit_is_where_the_trapezoid_bias_reaches_five_percent():
+    from hybridshear.analysis.command import green_kubo_limit
     from hybridshear.analysis.vacf import trapezoid_bias
-    lim = C.green_kubo_limit()
+    lim = green_kubo_limit()
     assert trapezoid_bias(lim) == pytest.approx(0.05, rel=1e-9)
     assert lim == pytest.approx(0.77, abs=0.01)
 

@@ -111,6 +111,18 @@ def _run_open(u, meta, what, start, stop, step, n_blocks, fit_range, isf_multipl
     return dict(coll.results), meta, coll
 
 
+def green_kubo_limit(max_bias: float | None = None) -> float:
+    """Largest Δt/τ whose trapezoid Green–Kubo bias is at most ``max_bias`` (default the VACF
+    analysis' own :data:`hybridshear.analysis.vacf.GK_MAX_BIAS`)."""
+    from hybridshear.analysis.vacf import GK_MAX_BIAS, trapezoid_bias
+    b = GK_MAX_BIAS if max_bias is None else max_bias
+    lo, hi = 0.0, 20.0
+    for _ in range(60):  # trapezoid_bias increases with Δt/τ
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if trapezoid_bias(mid) <= b else (lo, mid)
+    return lo
+
+
 def msd_slope_change(time, msd: dict, fit_range) -> dict[str, float | None]:
     """(D_late − D_early)/D of each diagonal MSD component: the slopes fitted to the first and the
     second half of the lags in the fit window, relative to the slope over the whole window (0 for
@@ -180,6 +192,7 @@ def _summary(results: dict[str, Any], meta) -> tuple[dict, dict, dict]:
         obs["vacf"] = {"time": v["time"][idx], **{k: v["psi"][k][idx] for k in v["psi"]}}
         obs["vacf_green_kubo"] = dict(v["green_kubo"])
         diag["green_kubo_resolution"] = dict(v["green_kubo_resolution"])
+        diag["green_kubo_max_resolution"] = green_kubo_limit()
         diag["frame_dt"] = float(v["time"][1]) if len(v["time"]) > 1 else None
     if "order" in results:
         o = results["order"]
