@@ -89,7 +89,9 @@ def test_sweep_survives_random_worker_kills(tmp_path):
         q.communicate(timeout=900)
         res = _results(store)
     assert len(res) == 200
-    assert all(d["status"] == "ok" for d in res.values())
+    # every point done: ok, or warning when its own checks flag it (a false alarm rate of 1e-3
+    # per check gives a few in 200 points); the kills never decide a verdict, see below
+    assert all(d["status"] in ("ok", "warning") for d in res.values())
     assert not list(store.glob("*.tmp")) and not list(store.glob(".*.tmp"))
     # locks of points finished before a kill may remain (an unlink lost with the worker), but never
     # more than one per kill
@@ -99,7 +101,9 @@ def test_sweep_survives_random_worker_kills(tmp_path):
     # every point is bit-identical to an undisturbed computation of the same scene
     from hybridshear.edmd import Simulation
     from hybridshear.scene import Scene
-    for d in rng.sample(list(res.values()), 5):
+    warned = [d for d in res.values() if d["status"] == "warning"]
+    for d in rng.sample(list(res.values()), 5) + warned:
         sc = Scene.from_dict(d["scene"])
         ref = Simulation(sc).run(progress=False)
         assert json.loads(json.dumps(ref["observables"])) == d["observables"]
+        assert json.loads(json.dumps(ref["checks"])) == d["checks"]   # the same verdict
