@@ -1,0 +1,839 @@
+"""The speed–accuracy atlas: its design, its points in a sweep store, the references, the rows.
+
+The library side of ``workflows/atlas.py`` (which runs the points and draws the charts and maps;
+figures in :mod:`hybridshear.workflow.atlas_figures`).
+
+* :class:`Design` — the scenes (φ, e_n, e_t), the reference protocol and every method's settings;
+  :data:`FULL` (issue 14: 9 φ × 4 e_n smooth + 3 rough) and :data:`QUICK` (three scenes, minutes).
+* :func:`box_limit` — the largest box (side in d) a reference may use: below the critical size of
+  the stability map (``workflows/results/stability/critical.csv``, measured) and of the linear
+  stability of uniform shear flow (:func:`hybridshear.theory.stability.critical_size`), times
+  :data:`BOX_SAFETY`; :func:`reference_sizes` — the ≥ 3 FCC sizes of a reference below it.
+* :func:`next_tasks` — the points still to run, in order, from what the store holds: the theory;
+  the pilot runs of every reference size (their per-block variance sets the production length,
+  :func:`needed_produce`); the cheap EDMD and DSMC settings of every scene; then scene by scene,
+  cheapest reference first, the reference productions and the LAMMPS settings.  The run loop
+  (:func:`run_all`) runs the first task, reads the store again and repeats, so that it resumes
+  wherever it was stopped (EDMD points resume from their checkpoints).
+* :func:`reference` — per scene and observable the 1/N extrapolation of the reference sizes
+  (weighted least squares, :func:`extrapolate`), with its standard error and χ².
+* :func:`point_rows` — every method point against its scene's reference: systematic part
+  (value − reference, also in units of the combined standard error) and statistical part (the
+  point's own standard error) separated; failures with the checks that failed.
+
+Observables: T, p, −P_xy, ν and η* = ν0 (−P_xy)/(γ̇ n T) with ν0 = (16/5)√π n d² √T (the reduced
+viscosity of the DSMC and the theory; computed the same way for every method from T and −P_xy, its
+error propagated without the T–P_xy covariance, which the documents do not carry: an upper bound).
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import functools
+import hashlib
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from hybridshear import methods
+from hybridshear.scene import PHI_RCP
+from hybridshear.sweep.store import Store, scene_hash
+
+#: the atlas observables: name → (label, document key or None for the derived η*)
+OBSERVABLES = {"T": "T", "pressure": "p", "shear_stress": "−P_xy", "nu": "ν", "eta_star": "η*"}
+#: FCC sizes N = 4k³ a reference may use
+FCC = tuple(4 * k ** 3 for k in range(3, 13))  # 108 … 6912
+#: a reference box stays below this fraction of the critical size
+BOX_SAFETY = 0.85
+ETA_PREFACTOR = 16.0 / 5.0 * math.sqrt(math.pi)
+#: a method point "reaches" a tolerance when |Δ| + REACH_SIGMA σ_own ≤ tol (the planner's rule)
+REACH_SIGMA = 2.0
+#: a systematic difference is resolved beyond this many combined standard errors
+RESOLVED_SIGMA = 3.0
+ROOT = Path(__file__).resolve().parents[2]
+CRITICAL_CSV = ROOT / "workflows" / "results" / "stability" / "critical.csv"
+DSMC_BIAS_JSON = ROOT / "workflows" / "results" / "dsmc_bias" / "bias.json"
+
+
+# ------------------------------------------------------------------------------ the design --
+@dataclass(frozen=True)
+class AtlasScene:
+    """One scene of the atlas (sheared, γ̇ = d = m = 1)."""
+
+    phi: float
+    e_n: float
+    e_t: float = -1.0
+
+    @property
+    def rough(self) -> bool:
+        return self.e_t > -1.0
+
+    @property
+    def name(self) -> str:
+        return f"phi{self.phi:g}_en{self.e_n:g}" + (f"_et{self.e_t:g}" if self.rough else "")
+
+    def label(self) -> str:
+        return (f"φ = {self.phi:g}, e_n = {self.e_n:g}, "
+                + (f"rough e_t = {self.e_t:g}" if self.rough else "smooth"))
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """Everything the atlas runs (see :data:`FULL`, :data:`QUICK`)."""
+
+    name: str
+    scenes: tuple[AtlasScene, ...]
+    held_out: tuple[AtlasScene, ...]
+    target: float                  #: relative standard error of the extrapolated reference
+    n_sizes: int
+    n_lo: int                      #: smallest reference N (raised to the smallest disordered one)
+    n_hi: int                      #: largest reference N (lowered to the box limit)
+    ref_equilibrate: float
+    pilot_produce: float
+    max_produce: float
+    rounds: int                    #: production rounds after the pilot (each sized from the last)
+    safety: float                  #: the needed length is multiplied by this
+    edmd: tuple[dict, ...]
+    dsmc: tuple[dict, ...]
+    lammps: tuple[dict, ...]
+    lammps_n: int
+    lammps_coll: tuple[float, float]
+    lammps_eq_strain: tuple[float, float]
+    lammps_prod_strain: tuple[float, float]
+    n_blocks: int = 20
+    disorder_floor: bool = True    #: raise n_lo to the smallest disordered N
+
+
+def _grid(phis, e_ns, e_t=-1.0):
+    return tuple(AtlasScene(p, e, e_t) for e in e_ns for p in phis)
+
+
+_PHIS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.58, 0.6)
+_EN = (0.95, 0.9, 0.8, 0.7)
+#: the five held-out scenes of the full atlas (not in the planner's fit): one per φ band,
+#: every e_n, one rough
+HELD_OUT = (AtlasScene(0.05, 0.9), AtlasScene(0.2, 0.8), AtlasScene(0.4, 0.95),
+            AtlasScene(0.55, 0.7), AtlasScene(0.3, 0.9, 1.0))
+
+FULL = Design(
+    name="full",
+    scenes=_grid(_PHIS, _EN) + _grid((0.1, 0.3, 0.5), (0.9,), 1.0),
+    held_out=HELD_OUT,
+    target=0.002, n_sizes=3, n_lo=500, n_hi=4000, ref_equilibrate=1000.0, pilot_produce=1000.0,
+    max_produce=1e6, rounds=2, safety=1.3,
+    edmd=tuple(dict(n=n, equilibrate=500.0, produce=c) for n in (108, 256, 500)
+               for c in (500.0, 2000.0, 8000.0)),
+    dsmc=tuple(dict(n=n, dt=dt, equilibrate=100.0, produce=500.0)
+               for n, dt in ((2000, 0.3), (2000, 0.1), (2000, 0.03), (2000, 0.01),
+                             (20000, 0.1), (20000, 0.03))),
+    lammps=(tuple(dict(k=k, dtf=50.0) for k in (1e4, 1e5, 1e6))
+            + tuple(dict(k=1e5, dtf=f) for f in (4.0, 10.0, 20.0, 100.0))),
+    lammps_n=500, lammps_coll=(200.0, 1000.0), lammps_eq_strain=(2.0, 50.0),
+    lammps_prod_strain=(10.0, 200.0),
+)
+
+QUICK = Design(
+    name="quick",
+    scenes=(AtlasScene(0.1, 0.9), AtlasScene(0.5, 0.8), AtlasScene(0.3, 0.9, 1.0)),
+    held_out=(AtlasScene(0.5, 0.8),),
+    target=0.02, n_sizes=3, n_lo=108, n_hi=500, ref_equilibrate=200.0, pilot_produce=200.0,
+    max_produce=1500.0, rounds=1, safety=1.3,
+    edmd=(dict(n=108, equilibrate=100.0, produce=200.0), dict(n=108, equilibrate=100.0,
+                                                             produce=800.0)),
+    dsmc=(dict(n=2000, dt=0.1, equilibrate=20.0, produce=100.0),
+          dict(n=2000, dt=0.3, equilibrate=20.0, produce=100.0)),
+    lammps=(dict(k=1e4, dtf=50.0),),
+    lammps_n=108, lammps_coll=(30.0, 60.0), lammps_eq_strain=(0.5, 5.0),
+    lammps_prod_strain=(1.0, 10.0), n_blocks=10, disorder_floor=False,
+)
+DESIGNS = {d.name: d for d in (FULL, QUICK)}
+
+
+# ------------------------------------------------------------------------- box sizes ------
+def box_side(n: int, phi: float) -> float:
+    """Side (d) of the cubic box of N spheres at packing fraction φ."""
+    return (n * math.pi / (6.0 * phi)) ** (1.0 / 3.0)
+
+
+def _read_critical(path: Path = CRITICAL_CSV) -> dict[tuple[float, float], dict[str, float]]:
+    out = {}
+    if not path.exists():
+        return out
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            def f(k):
+                try:
+                    return float(r.get(k) or "nan")
+                except ValueError:
+                    return math.nan
+            out[(round(float(r["alpha"]), 3), round(float(r["phi"]), 3))] = {
+                "measured": f("critical_size_measured"), "upper": f("measured_upper"),
+                "theory": f("critical_size_theory")}
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def box_limit(phi: float, e_n: float) -> tuple[float, str]:
+    """(largest box side in d, where it comes from) for the references of (φ, e_n).
+
+    The smallest of the measured critical size (or the measured upper bound where only that is
+    known) and the linear-stability critical size along y and z (φ > 0.58 takes φ = 0.58's),
+    times :data:`BOX_SAFETY`; infinite when neither knows an instability.
+    """
+    from hybridshear.theory.stability import critical_size
+    critical = _read_critical()
+    cands: list[tuple[float, str]] = []
+    row = critical.get((round(e_n, 3), round(phi, 3)))
+    if row:
+        for k in ("measured", "upper"):
+            if math.isfinite(row[k]):
+                cands.append((row[k], f"stability map ({k}) {row[k]:.1f}"))
+    ph = min(phi, 0.58)
+    for d in ("y", "z"):
+        try:
+            lc = critical_size(e_n, ph, d)
+        except ValueError:
+            continue
+        if math.isfinite(lc):
+            cands.append((lc, f"USF linear stability along {d} {lc:.1f}"))
+    if not cands:
+        return math.inf, "no instability known"
+    lc, why = min(cands)
+    return BOX_SAFETY * lc, why
+
+
+def smallest_disordered_n(phi: float, e_n: float) -> int:
+    """Smallest FCC N that stays disordered under shear (Q6 < 0.1; Kumaran 2009 figs 3–4)."""
+    if phi > 0.49:
+        return 1372 if e_n > 0.95 - 1e-9 and phi >= 0.55 else 500
+    return 108
+
+
+@functools.lru_cache(maxsize=None)
+def reference_sizes(sc: AtlasScene, d: Design) -> tuple[int, ...]:
+    """The ``d.n_sizes`` FCC sizes of the reference of ``sc``: from max(n_lo, smallest
+    disordered) to min(n_hi, box limit), spread evenly in log N; fewer when the window is
+    narrow (the reference then says so through ``n_sizes``)."""
+    lmax, _ = box_limit(sc.phi, sc.e_n)
+    lo = max(d.n_lo, smallest_disordered_n(sc.phi, sc.e_n)) if d.disorder_floor else d.n_lo
+    ok = [n for n in FCC if lo <= n <= d.n_hi and box_side(n, sc.phi) <= lmax]
+    if len(ok) <= d.n_sizes:
+        return tuple(ok)
+    want = np.geomspace(ok[0], ok[-1], d.n_sizes)
+    chosen = []
+    for w in want:
+        n = min((n for n in ok if n not in chosen), key=lambda n: abs(math.log(n / w)))
+        chosen.append(n)
+    return tuple(sorted(chosen))
+
+
+def inflation(sizes: Iterable[int]) -> float:
+    """σ(v∞)/σ of the 1/N extrapolation with equal per-size errors σ (least squares)."""
+    x = 1.0 / np.asarray(list(sizes), float)
+    if x.size < 2:
+        return 1.0
+    den = x.size * np.sum(x * x) - np.sum(x) ** 2
+    return float(math.sqrt(np.sum(x * x) / den)) if den > 0 else math.inf
+
+
+# ---------------------------------------------------------------------- the scenes (dicts) --
+def _seed(*parts) -> int:
+    return int(hashlib.sha256(repr(parts).encode()).hexdigest()[:8], 16)
+
+
+def edmd_scene(sc: AtlasScene, n: int, equilibrate: float, produce: float, seed: int,
+               n_blocks: int) -> dict[str, Any]:
+    m = methods.get("edmd")
+    return m.scene(phi=sc.phi, e_n=sc.e_n, e_t=sc.e_t, n_particles=n, equilibrate=equilibrate,
+                   produce=produce, n_blocks=n_blocks, seed=seed).to_dict()
+
+
+def dsmc_scene(sc: AtlasScene, s: dict) -> dict[str, Any]:
+    m = methods.get("dsmc")
+    return m.scene(phi=sc.phi, e_n=sc.e_n, drive="none", shear_rate=1.0,
+                   n_particles=s["n"], dt=s["dt"], equilibrate=s["equilibrate"],
+                   produce=s["produce"], n_blocks=10, seed=_seed(sc, "dsmc")).to_dict()
+
+
+def lammps_scene(sc: AtlasScene, s: dict, d: Design, rate: float) -> dict[str, Any]:
+    """LAMMPS at the design's run length in collisions per particle, converted to strain with
+    the collision rate ``rate`` (per particle per unit strain) of the scene's EDMD pilot."""
+    (ce, cp), (e0, e1), (p0, p1) = d.lammps_coll, d.lammps_eq_strain, d.lammps_prod_strain
+    m = methods.get("lammps")
+    return m.scene(phi=sc.phi, e_n=sc.e_n, e_t=sc.e_t, n_particles=d.lammps_n,
+                   stiffness=s["k"], dt_fraction=s["dtf"],
+                   equilibrate_strain=float(np.clip(ce / rate, e0, e1)),
+                   produce_strain=float(np.clip(cp / rate, p0, p1)), n_blocks=10,
+                   seed=_seed(sc, "lammps")).to_dict()
+
+
+def theory_scene(sc: AtlasScene) -> dict[str, Any]:
+    """The scene dict the theory's document holds (its store key)."""
+    from hybridshear.theory.method import scene_dict, usf_scene
+    return scene_dict(usf_scene(sc.phi, sc.e_n))
+
+
+# --------------------------------------------------------------------------- the ledger ----
+class Ledger:
+    """The store's documents by key, read once and updated as points finish."""
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self.docs: dict[str, dict] = {}
+        for k, doc in store.documents():
+            self.docs[k] = _slim(doc)
+
+    def get(self, scene: dict[str, Any]) -> dict | None:
+        return self.docs.get(scene_hash(scene))
+
+    def refresh(self, key: str) -> None:
+        doc = self.store.read(key)
+        if doc is not None:
+            self.docs[key] = _slim(doc)
+
+
+def _slim(doc: dict) -> dict:
+    doc = dict(doc)
+    obs = dict(doc.get("observables") or {})
+    for k in ("profiles", "marginal", "time_series"):
+        obs.pop(k, None)
+    doc["observables"] = obs
+    return doc
+
+
+def usable(doc: dict | None) -> bool:
+    """A finished document whose numbers may be used (``ok``, or ``warning``: said so)."""
+    return doc is not None and doc.get("status") in ("ok", "warning")
+
+
+# -------------------------------------------------------------------------- the values -----
+def value(doc: dict, key: str) -> tuple[float, float]:
+    """(value, standard error) of one atlas observable of any method's document."""
+    o, e = doc.get("observables") or {}, doc.get("errors") or {}
+    if key == "eta_star":
+        t, et = value(doc, "T")
+        s, es = value(doc, "shear_stress")
+        if not (math.isfinite(t) and math.isfinite(s)) or t <= 0:
+            return math.nan, math.nan
+        rate = float((doc.get("scene") or {}).get("shear_rate", 1.0) or 1.0)
+        v = ETA_PREFACTOR * s / (rate * math.sqrt(t))
+        rel = math.hypot(es / s if s else 0.0, 0.5 * et / t)
+        return v, abs(v) * rel
+    v = o.get(key)
+    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return math.nan, math.nan
+    err = e.get(key)
+    return float(v), float(err) if isinstance(err, (int, float)) else 0.0
+
+
+def needed_produce(doc: dict, target: float, safety: float, cap: float) -> float:
+    """Production (collisions per particle) at which the relative standard error of every atlas
+    observable is ≤ ``target``: σ² ∝ 1/length from the document's per-block variance
+    (σ_rel² × its production), times ``safety``, rounded up to two significant digits,
+    at most ``cap``."""
+    prod = float(doc["scene"]["produce"])
+    need = prod
+    for k in OBSERVABLES:
+        v, e = value(doc, k)
+        if math.isfinite(v) and v and math.isfinite(e):
+            need = max(need, (e / abs(v) / target) ** 2 * prod * safety)
+    digits = 10 ** max(0, int(math.floor(math.log10(need))) - 1)
+    return float(min(cap, math.ceil(need / digits) * digits))
+
+
+def rel_se(doc: dict) -> float:
+    """Largest relative standard error over the atlas observables of a document."""
+    out = 0.0
+    for k in OBSERVABLES:
+        v, e = value(doc, k)
+        if math.isfinite(v) and v:
+            out = max(out, abs(e / v))
+    return out
+
+
+# --------------------------------------------------------------------------- the tasks ------
+@dataclass
+class Task:
+    """One point to run: method, scene dict, why (for the log) and its priority."""
+
+    method: str
+    scene: dict[str, Any]
+    what: str
+    priority: tuple
+    estimate_s: float = math.nan
+
+    @property
+    def key(self) -> str:
+        return scene_hash(self.scene)
+
+
+def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
+                    ) -> tuple[list[dict], dict | None, bool]:
+    """The runs of one reference size so far: ([scene dicts that exist or are next], the next
+    scene to run or None, done).  Round 0 is the pilot; each later round's length comes from
+    the longest finished run before it (:func:`needed_produce`) for the per-size target
+    ``d.target / inflation(sizes)``."""
+    sizes = reference_sizes(sc, d)
+    per = d.target / inflation(sizes)
+    chain = []
+    prod = d.pilot_produce
+    for rnd in range(d.rounds + 1):
+        s = edmd_scene(sc, n, d.ref_equilibrate, prod, _seed(sc, n, rnd), d.n_blocks)
+        chain.append(s)
+        doc = led.get(s)
+        if doc is None:
+            return chain, s, False
+        if not usable(doc):
+            return chain, None, True   # a failed reference size: not retried
+        if rel_se(doc) <= per or rnd == d.rounds:
+            return chain, None, True
+        nxt = needed_produce(doc, per, d.safety, d.max_produce)
+        if nxt <= prod:
+            return chain, None, True   # at the cap
+        prod = nxt
+    return chain, None, True
+
+
+def reference_docs(sc: AtlasScene, d: Design, led: Ledger) -> dict[int, dict]:
+    """Per reference size the longest usable finished run (pilot or production)."""
+    out = {}
+    for n in reference_sizes(sc, d):
+        chain, _, _ = reference_chain(sc, n, d, led)
+        docs = [led.get(s) for s in chain]
+        docs = [x for x in docs if usable(x)]
+        if docs:
+            out[n] = max(docs, key=lambda x: float(x["scene"]["produce"]))
+    return out
+
+
+def pilot_rate(sc: AtlasScene, d: Design, led: Ledger) -> float | None:
+    """Collisions per particle per unit strain of the scene's largest finished pilot."""
+    for n in reversed(reference_sizes(sc, d)):
+        doc = led.get(edmd_scene(sc, n, d.ref_equilibrate, d.pilot_produce, _seed(sc, n, 0),
+                                 d.n_blocks))
+        if usable(doc):
+            r = doc["observables"].get("collision_rate")
+            if r:
+                return float(r)
+    return None
+
+
+def kappa(doc: dict) -> float:
+    """CPU seconds per particle collision of an EDMD document (equilibration included)."""
+    s = doc["scene"]
+    return float(doc["cost"].get("cpu_s") or math.nan) / (
+        s["n_particles"] * (s["equilibrate"] + s["produce"]))
+
+
+def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
+    """Estimated CPU seconds still needed by the reference of ``sc`` (from its pilots: their
+    cost per particle collision and per-block variance, :func:`needed_produce`); inf while a
+    pilot is missing."""
+    per = d.target / inflation(reference_sizes(sc, d))
+    total = 0.0
+    for n in reference_sizes(sc, d):
+        chain, nxt, done = reference_chain(sc, n, d, led)
+        if done:
+            continue
+        if len(chain) == 1:
+            return math.inf
+        pilot = led.get(chain[0])
+        total += kappa(pilot) * n * (d.ref_equilibrate + float(nxt["produce"]))
+    return total
+
+
+def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]:
+    """The tasks of one scene not yet in the store, by stage."""
+    out: dict[str, list[Task]] = {"theory": [], "pilot": [], "cheap": [], "reference": [],
+                                  "lammps": []}
+    if not sc.rough:
+        s = theory_scene(sc)
+        if led.get(s) is None:
+            out["theory"].append(Task("theory", s, f"{sc.name} theory", ()))
+    for n in reference_sizes(sc, d):
+        chain, nxt, done = reference_chain(sc, n, d, led)
+        if nxt is None:
+            continue
+        stage = "pilot" if len(chain) == 1 else "reference"
+        out[stage].append(Task("edmd", nxt, f"{sc.name} reference N={n} "
+                               f"c={nxt['produce']:g} (round {len(chain) - 1})", ()))
+    for s in d.edmd:
+        sd = edmd_scene(sc, s["n"], s["equilibrate"], s["produce"], _seed(sc, "edmd", s["n"],
+                                                                         s["produce"]), 20)
+        if led.get(sd) is None:
+            out["cheap"].append(Task("edmd", sd, f"{sc.name} edmd N={s['n']} "
+                                     f"c={s['produce']:g}", ()))
+    if not sc.rough:
+        for s in d.dsmc:
+            sd = dsmc_scene(sc, s)
+            if led.get(sd) is None:
+                out["cheap"].append(Task("dsmc", sd, f"{sc.name} dsmc N={s['n']} dt={s['dt']:g}",
+                                         ()))
+    rate = pilot_rate(sc, d, led)
+    if rate is not None and d.lammps:
+        for s in d.lammps:
+            sd = lammps_scene(sc, s, d, rate)
+            if led.get(sd) is None:
+                out["lammps"].append(Task("lammps", sd, f"{sc.name} lammps k={s['k']:.0e} "
+                                          f"t_c/{s['dtf']:g}", ()))
+    return out
+
+
+def next_tasks(d: Design, led: Ledger, lammps: bool = True,
+               extra: Callable[[Design, Ledger], list[Task]] | None = None) -> list[Task]:
+    """Every task that can run now, in the atlas's order (module docstring): theory, pilots,
+    cheap settings, then scene by scene (cheapest remaining reference first; the held-out scenes
+    of the planner check first among equals) the reference rounds and the LAMMPS settings, then
+    ``extra`` (the planner's held-out recommendations)."""
+    per_scene = {sc: scene_tasks(sc, d, led) for sc in d.scenes}
+    tasks: list[Task] = []
+    for i, sc in enumerate(d.scenes):
+        st = per_scene[sc]
+        tasks += [Task(t.method, t.scene, t.what, (0, i)) for t in st["theory"]]
+        tasks += [Task(t.method, t.scene, t.what, (1, i)) for t in st["pilot"]]
+        tasks += [Task(t.method, t.scene, t.what, (2, i, j)) for j, t in enumerate(st["cheap"])]
+    order = sorted(d.scenes, key=lambda sc: (reference_estimate(sc, d, led),
+                                             sc not in d.held_out))
+    for i, sc in enumerate(order):
+        st = per_scene[sc]
+        if not st["pilot"]:
+            tasks += [Task(t.method, t.scene, t.what, (3, i, 0, j))
+                      for j, t in enumerate(st["reference"])]
+            if lammps:  # the dear LAMMPS settings (stiff or small dt) after every reference
+                tasks += [Task(t.method, t.scene, t.what,
+                               (3, i, 1, j) if _cheap_lammps(t.scene) else (5, i, j))
+                          for j, t in enumerate(st["lammps"])]
+    if extra is not None:
+        tasks += [Task(t.method, t.scene, t.what, (4,) + t.priority) for t in extra(d, led)]
+    return sorted(tasks, key=lambda t: t.priority)
+
+
+def _cheap_lammps(s: dict) -> bool:
+    """LAMMPS settings whose steps per strain are at most those of k = 1e5 at t_c/50."""
+    return s["stiffness"] * (s["dt_fraction"] / 50.0) ** 2 <= 1e5 * (1 + 1e-9)
+
+
+def run_task(t: Task, store: Store, checkpoint_every: float | None = None) -> dict[str, Any]:
+    """Run one task into the store; returns a summary ``{"key", "outcome", "reason"}``.
+
+    A resumable method goes through the sweep's point runner (lock, checkpoint, failure
+    handling); the others are run here under the point's lock, and the inputs their documents
+    add to the scene (LAMMPS writes its derived time step, block strain …) are moved to
+    ``diagnostics.scene_derived``, so that the document's scene hashes to its store key."""
+    from hybridshear.sweep.point import failed_document, run_point
+    m = methods.get(t.method)
+    if m.resumable:
+        return run_point(t.method, t.scene, str(store.root), checkpoint_every=checkpoint_every)
+    key = t.key
+    with store.lock(key) as mine:
+        if not mine:
+            return {"key": key, "outcome": "busy"}
+        if store.read(key) is not None:
+            return {"key": key, "outcome": "done"}
+        started = time.time()
+        try:
+            fields = set(_fields(m.scene_class))
+            sc = m.scene_class(**{k: v for k, v in t.scene.items() if k in fields})
+            doc = dict(m.run(sc, progress=False))
+        except Exception as exc:  # a crash is a failed point with its reason
+            doc = dict(failed_document(t.method, t.scene, f"{type(exc).__name__}: {exc}",
+                                       started))
+        extra = {k: v for k, v in (doc.get("scene") or {}).items() if k not in t.scene}
+        doc["scene"] = dict(t.scene)
+        doc.setdefault("diagnostics", {})["scene_derived"] = extra
+        store.write(key, doc)
+        with contextlib.suppress(FileNotFoundError):
+            store.lock_path(key).unlink()
+        return {"key": key, "outcome": doc["status"], "reason": doc.get("reason")}
+
+
+def _fields(cls) -> list[str]:
+    import dataclasses
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def run_all(d: Design, store: Store, *, lammps: bool = True, deadline: float | None = None,
+            log: Callable[[str], None] = print,
+            extra: Callable[[Design, Ledger], list[Task]] | None = None) -> int:
+    """Run the atlas's tasks one at a time until none is left (or ``deadline``, a
+    ``time.time()``); returns the number of points run."""
+    led = Ledger(store)
+    n = 0
+    while deadline is None or time.time() < deadline:
+        tasks = next_tasks(d, led, lammps, extra)
+        if not tasks:
+            break
+        t = tasks[0]
+        t0 = time.time()
+        summ = run_task(t, store)
+        led.refresh(t.key)
+        n += 1
+        log(f"{time.strftime('%H:%M:%S')} {t.what}: {summ.get('outcome')} "
+            f"({time.time() - t0:.0f} s wall; {len(tasks) - 1} ready)")
+        if summ.get("outcome") == "busy":
+            break
+    return n
+
+
+# --------------------------------------------------------------------------- the reference --
+def extrapolate(ns: list[int], vals: list[float], errs: list[float]) -> dict[str, float]:
+    """Weighted least squares v(N) = v∞ + b/N: v∞, its standard error, b, χ² and its dof.
+
+    With two sizes the line goes through both; with one, v∞ is that value (b = 0)."""
+    x = 1.0 / np.asarray(ns, float)
+    y = np.asarray(vals, float)
+    s = np.maximum(np.asarray(errs, float), 1e-300)
+    if x.size == 1:
+        return {"value": float(y[0]), "error": float(s[0]), "slope": 0.0, "slope_err": math.nan,
+                "chi2": 0.0, "dof": 0}
+    w = 1.0 / s ** 2
+    a = np.array([[np.sum(w), np.sum(w * x)], [np.sum(w * x), np.sum(w * x * x)]])
+    b = np.array([np.sum(w * y), np.sum(w * x * y)])
+    cov = np.linalg.inv(a)
+    v0, slope = cov @ b
+    chi2 = float(np.sum(w * (y - v0 - slope * x) ** 2))
+    return {"value": float(v0), "error": float(math.sqrt(cov[0, 0])), "slope": float(slope),
+            "slope_err": float(math.sqrt(cov[1, 1])), "chi2": chi2, "dof": int(x.size - 2)}
+
+
+def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any]]:
+    """Per observable the extrapolated reference of ``sc`` (see :func:`extrapolate`), with the
+    sizes used, their production lengths, the failed checks of warning runs and the CPU seconds;
+    {} while no size has a usable run."""
+    docs = reference_docs(sc, d, led)
+    if not docs:
+        return {}
+    ns = sorted(docs)
+    cpu = sum(float(x["cost"].get("cpu_s") or 0.0) for n in reference_sizes(sc, d)
+              for x in (led.get(s) for s in reference_chain(sc, n, d, led)[0]) if x)
+    warn = sorted({c["name"] for n in ns for c in docs[n].get("checks", [])
+                   if c.get("passed") is False})
+    out = {}
+    for k in OBSERVABLES:
+        vs = [value(docs[n], k) for n in ns]
+        keep = [i for i, (v, e) in enumerate(vs) if math.isfinite(v)]
+        if not keep:
+            continue
+        fit = extrapolate([ns[i] for i in keep], [vs[i][0] for i in keep],
+                          [vs[i][1] for i in keep])
+        fit.update(sizes=[ns[i] for i in keep], produce=[docs[ns[i]]["scene"]["produce"]
+                                                        for i in keep],
+                   size_values=[vs[i][0] for i in keep], size_errors=[vs[i][1] for i in keep],
+                   n_sizes=len(keep), cpu_s=cpu, failed_checks=warn,
+                   planned_sizes=reference_sizes(sc, d))
+        fit["rel_error"] = abs(fit["error"] / fit["value"]) if fit["value"] else math.nan
+        fit["converged"] = bool(len(keep) >= min(3, d.n_sizes) and fit["rel_error"] <= d.target
+                                * (1 + 1e-9))
+        out[k] = fit
+    return out
+
+
+REFERENCE_COLUMNS = ("phi", "e_n", "e_t", "observable", "value", "error", "rel_error", "n_sizes",
+                     "converged", "sizes", "produce", "size_values", "size_errors", "slope",
+                     "chi2", "dof", "cpu_s", "failed_checks", "planned_sizes")
+
+
+def reference_rows(d: Design, led: Ledger) -> list[dict[str, Any]]:
+    rows = []
+    for sc in d.scenes:
+        for k, f in reference(sc, d, led).items():
+            r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "observable": k}
+            for c in REFERENCE_COLUMNS[4:]:
+                v = f.get(c)
+                r[c] = " ".join(f"{x:.7g}" if isinstance(x, float) else str(x) for x in v) \
+                    if isinstance(v, list) else v
+            rows.append(r)
+    return rows
+
+
+# ----------------------------------------------------------------------------- the points ---
+def _load_dsmc_bias(path: Path = DSMC_BIAS_JSON) -> dict:
+    import json
+    try:
+        return json.loads(path.read_text()).get("points", {})
+    except (OSError, ValueError):
+        return {}
+
+
+def dsmc_dt_bias(bias: dict, phi: float, e_n: float, dt: float, key: str) -> float:
+    """The DSMC time-step bias (relative) of ``key`` at δt from ``bias.json``; nan where it was
+    not measured (its fit X0 + b δt or X0 + b δt² scaled from δt = 0.1)."""
+    p = bias.get(f"alpha={e_n:g},phi={phi:g}", {}).get(key)
+    if not p:
+        return math.nan
+    power = 2.0 if p.get("fit") == "dt2" else 1.0
+    return float(p["dt_bias_rel_at_0.1"]) * (dt / 0.1) ** power
+
+
+_LABEL = {
+    "edmd": lambda s: f"EDMD N={s['n_particles']} c={s['produce']:g}",
+    "dsmc": lambda s: f"DSMC N={s['n_particles']} δt={s['dt']:g}",
+    "lammps": lambda s: f"LAMMPS k={s['stiffness']:.0e} t_c/{s['dt_fraction']:g}",
+    "theory": lambda s: "theory (Enskog, Gaussian)",
+}
+
+
+def scene_points(sc: AtlasScene, d: Design, led: Ledger) -> list[tuple[str, str, dict, bool]]:
+    """(method, label, document or a stub, is_reference_run) of every point of ``sc`` in the
+    store (a point not yet run is left out)."""
+    out = []
+    if not sc.rough:
+        doc = led.get(theory_scene(sc))
+        if doc:
+            out.append(("theory", _LABEL["theory"]({}), doc, False))
+    for n in reference_sizes(sc, d):
+        for s in reference_chain(sc, n, d, led)[0]:
+            doc = led.get(s)
+            if doc:
+                out.append(("edmd", _LABEL["edmd"](s) + " (ref. size)", doc, True))
+    for s in d.edmd:
+        sd = edmd_scene(sc, s["n"], s["equilibrate"], s["produce"],
+                        _seed(sc, "edmd", s["n"], s["produce"]), 20)
+        doc = led.get(sd)
+        if doc:
+            out.append(("edmd", _LABEL["edmd"](sd), doc, False))
+    if not sc.rough:
+        for s in d.dsmc:
+            sd = dsmc_scene(sc, s)
+            doc = led.get(sd)
+            if doc:
+                out.append(("dsmc", _LABEL["dsmc"](sd), doc, False))
+    rate = pilot_rate(sc, d, led)
+    if rate is not None:
+        for s in d.lammps:
+            sd = lammps_scene(sc, s, d, rate)
+            doc = led.get(sd)
+            if doc:
+                out.append(("lammps", _LABEL["lammps"](sd), doc, False))
+    return out
+
+
+def failed_checks(doc: dict) -> str:
+    return " ".join(c["name"] for c in doc.get("checks", []) if c.get("passed") is False)
+
+
+def point_rows(sc: AtlasScene, d: Design, led: Ledger, ref: dict | None = None,
+               bias: dict | None = None) -> list[dict[str, Any]]:
+    """One row per (point, observable) of ``sc``: the value and its standard error, the reference,
+    ``sys`` = value/ref − 1 (systematic part), ``stat`` = σ/ref (statistical part), ``z`` =
+    (value − ref)/√(σ² + σ_ref²), ``resolved`` (|z| > :data:`RESOLVED_SIGMA`), ``bound`` =
+    |sys| + REACH_SIGMA·stat, cost and status; DSMC rows add the time-step part of bias.json."""
+    ref = reference(sc, d, led) if ref is None else ref
+    bias = _load_dsmc_bias() if bias is None else bias
+    rows = []
+    for method, label, doc, is_ref in scene_points(sc, d, led):
+        status = doc.get("status", "failed")
+        base = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "scene": sc.name, "method": method,
+                "setting": label, "reference_run": is_ref, "status": status,
+                "reason": (doc.get("reason") or "")[:200], "failed_checks": failed_checks(doc),
+                "cpu_s": float(doc.get("cost", {}).get("cpu_s") or math.nan),
+                "n_particles": doc["scene"].get("n_particles"),
+                "produce": doc["scene"].get("produce"), "dt": doc["scene"].get("dt"),
+                "stiffness": doc["scene"].get("stiffness"),
+                "dt_fraction": doc["scene"].get("dt_fraction"),
+                "Q6": (doc.get("observables") or {}).get("Q6")}
+        for k in OBSERVABLES:
+            v, e = value(doc, k) if usable(doc) else (math.nan, math.nan)
+            r = ref.get(k, {})
+            rv, re_ = r.get("value", math.nan), r.get("error", math.nan)
+            row = dict(base, observable=k, value=v, error=e, ref=rv, ref_error=re_,
+                       ref_converged=r.get("converged", False))
+            ok = math.isfinite(v) and math.isfinite(rv) and rv != 0
+            row["sys"] = v / rv - 1.0 if ok else math.nan
+            row["stat"] = abs(e / rv) if ok else math.nan
+            comb = math.hypot(e, re_) if ok else math.nan
+            row["z"] = (v - rv) / comb if ok and comb > 0 else math.nan
+            row["resolved"] = bool(ok and math.isfinite(row["z"]) and abs(row["z"]) >
+                                   RESOLVED_SIGMA)
+            row["bound"] = abs(row["sys"]) + REACH_SIGMA * row["stat"] if ok else math.nan
+            row["dsmc_dt_bias"] = (dsmc_dt_bias(bias, sc.phi, sc.e_n, float(doc["scene"]["dt"]),
+                                                k) if method in _HAS_DT_BIAS else math.nan)
+            rows.append(row)
+    return rows
+
+
+_HAS_DT_BIAS = {"dsmc": True}
+POINT_COLUMNS = ("phi", "e_n", "e_t", "scene", "method", "setting", "reference_run", "status",
+                 "failed_checks", "reason", "cpu_s", "n_particles", "produce", "dt", "stiffness",
+                 "dt_fraction", "Q6", "observable", "value", "error", "ref", "ref_error",
+                 "ref_converged", "sys", "stat", "z", "resolved", "bound", "dsmc_dt_bias")
+
+
+def pareto(cost: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """Indices of the Pareto front (no other point both cheaper and more accurate), by cost."""
+    ok = np.isfinite(cost) & np.isfinite(err)
+    idx = np.where(ok)[0][np.argsort(cost[ok], kind="stable")]
+    front, best = [], math.inf
+    for i in idx:
+        if err[i] < best:
+            front.append(int(i))
+            best = err[i]
+    return np.array(front, dtype=int)
+
+
+def cheapest(rows: list[dict[str, Any]], tol: float) -> dict[str, Any] | None:
+    """The cheapest non-reference point of one scene whose ``bound`` ≤ ``tol`` for every atlas
+    observable it has (all five; the reference must be converged), or None."""
+    by: dict[str, list[dict]] = {}
+    for r in rows:
+        if not r["reference_run"]:
+            by.setdefault(r["setting"], []).append(r)
+    best = None
+    for label, rs in by.items():
+        if len(rs) < len(OBSERVABLES) or any(not r["ref_converged"] for r in rs):
+            continue
+        if all(math.isfinite(r["bound"]) and r["bound"] <= tol for r in rs) and \
+                rs[0]["status"] == "ok":
+            if best is None or rs[0]["cpu_s"] < best["cpu_s"]:
+                best = {"setting": label, "method": rs[0]["method"], "cpu_s": rs[0]["cpu_s"],
+                        "bound": max(r["bound"] for r in rs)}
+    return best
+
+
+def write_csv(rows: list[dict], path: Path, columns: Iterable[str]) -> None:
+    cols = list(columns)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()
+                        if k in cols})
+
+
+# ------------------------------------------------------------------------------ the cost -----
+def cost_summary(d: Design, led: Ledger, lammps: bool = True) -> dict[str, Any]:
+    """CPU seconds spent (every document of the design in the store) and an estimate of what
+    remains: the references from their pilots (:func:`reference_estimate`), the other tasks from
+    the median CPU seconds of the same kind already run (per method and setting)."""
+    spent = sum(float(x.get("cost", {}).get("cpu_s") or 0.0) for x in led.docs.values())
+    tasks = next_tasks(d, led, lammps)
+    done_by: dict[str, list[float]] = {}
+    for sc in d.scenes:
+        for method, label, doc, is_ref in scene_points(sc, d, led):
+            if not is_ref:
+                done_by.setdefault(label, []).append(float(doc["cost"].get("cpu_s") or 0.0))
+    remain_ref = sum(reference_estimate(sc, d, led) for sc in d.scenes)
+    remain_other = 0.0
+    unknown = 0
+    pending: list[str] = []
+    for sc in d.scenes:
+        st = scene_tasks(sc, d, led)
+        for stage in ("cheap", "lammps", "theory"):
+            for t in st[stage]:
+                label = _LABEL[t.method](t.scene)
+                if label in done_by:
+                    remain_other += float(np.median(done_by[label]))
+                else:
+                    unknown += 1
+        if not lammps or pilot_rate(sc, d, led) is None:
+            pending.append(sc.name)
+    n_design = sum(1 for _ in led.docs)
+    return {"spent_cpu_s": spent, "remaining_reference_cpu_s": remain_ref,
+            "remaining_other_cpu_s": remain_other, "tasks_ready": len(tasks),
+            "tasks_unknown_cost": unknown, "documents": n_design,
+            "scenes_without_lammps_plan": pending}
