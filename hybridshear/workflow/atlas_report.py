@@ -1,0 +1,116 @@
+"""The atlas's report from whatever its store holds: tables, charts, maps, cost and progress.
+
+:func:`write_report` writes into ``OUT``: ``references.csv`` (per scene and observable the 1/N
+extrapolated EDMD reference, :func:`hybridshear.workflow.atlas.reference`), ``points.csv`` (every
+method point against it, :func:`hybridshear.workflow.atlas.point_rows`), ``charts/<scene>.png``
+(:func:`hybridshear.workflow.atlas_figures.scene_chart`), ``maps.png`` and ``maps.csv``
+(:func:`hybridshear.workflow.atlas_figures.maps`), ``cost.json`` (CPU spent, estimated remaining,
+fraction done) and ``report.md`` (the maps in words).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from hybridshear.sweep.store import Store
+from hybridshear.workflow import atlas
+from hybridshear.workflow.atlas_figures import failure_summary, maps, scene_chart
+
+TOLERANCES = {"best_1": 0.01, "best_5": 0.05}
+
+
+def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str, Any]:
+    """Reference converged (all five observables), cheapest at 1 % and 5 %, failures."""
+    conv = bool(ref) and all(ref.get(k, {}).get("converged") for k in atlas.OBSERVABLES)
+    return {"reference": conv,
+            "best_1": atlas.cheapest(rows, 0.01) if conv else None,
+            "best_5": atlas.cheapest(rows, 0.05) if conv else None,
+            "failures": failure_summary(rows)}
+
+
+def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]:
+    """CPU seconds spent and remaining, points done, fraction done (by CPU)."""
+    cs = atlas.cost_summary(d, led, lammps)
+    remain = cs["remaining_reference_cpu_s"] + cs["remaining_other_cpu_s"]
+    ref_done = sum(1 for sc in d.scenes
+                   if all(r.get("converged") for r in atlas.reference(sc, d, led).values())
+                   and atlas.reference(sc, d, led))
+    cs.update(remaining_cpu_s=remain, spent_cpu_h=cs["spent_cpu_s"] / 3600.0,
+              remaining_cpu_h=remain / 3600.0 if math.isfinite(remain) else None,
+              fraction_done_by_cpu=(cs["spent_cpu_s"] / (cs["spent_cpu_s"] + remain)
+                                    if math.isfinite(remain) and cs["spent_cpu_s"] + remain > 0
+                                    else None),
+              scenes=len(d.scenes), scenes_with_converged_reference=ref_done)
+    return cs
+
+
+def _words(d: atlas.Design, summ: dict[str, dict]) -> list[str]:
+    lines = []
+    for sc in d.scenes:
+        s = summ.get(sc.name, {})
+        if not s.get("reference"):
+            continue
+        parts = []
+        for key, tol in TOLERANCES.items():
+            b = s.get(key)
+            parts.append(f"{100 * tol:g} %: " + (f"{b['setting']} ({b['cpu_s']:.3g} CPU s, bound "
+                                                 f"{100 * b['bound']:.2g} %)" if b else "none"))
+        lines.append(f"- {sc.label()}: " + "; ".join(parts))
+    return lines
+
+
+def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) -> dict[str, Any]:
+    """Write the report files (module docstring) into ``out``; returns the progress dict."""
+    out = Path(out)
+    led = atlas.Ledger(store)
+    bias = atlas._load_dsmc_bias()
+    ref_rows: list[dict] = []
+    pt_rows: list[dict] = []
+    summ: dict[str, dict] = {}
+    for sc in d.scenes:
+        ref = atlas.reference(sc, d, led)
+        for k, f in ref.items():
+            r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "observable": k}
+            for c in atlas.REFERENCE_COLUMNS[4:]:
+                v = f.get(c)
+                r[c] = (" ".join(f"{x:.7g}" if isinstance(x, float) else str(x) for x in v)
+                        if isinstance(v, (list, tuple)) else v)
+            ref_rows.append(r)
+        rows = atlas.point_rows(sc, d, led, ref, bias)
+        pt_rows += rows
+        summ[sc.name] = scene_summary(sc, rows, ref)
+        if rows:
+            scene_chart(sc, rows, ref, out / "charts" / f"{sc.name}.png")
+    atlas.write_csv(ref_rows, out / "references.csv", atlas.REFERENCE_COLUMNS)
+    atlas.write_csv(pt_rows, out / "points.csv", atlas.POINT_COLUMNS)
+    maps(list(d.scenes), summ, out / "maps.png")
+    map_rows = []
+    for sc in d.scenes:
+        s = summ[sc.name]
+        r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "reference_converged": s["reference"]}
+        for key in TOLERANCES:
+            b = s.get(key)
+            r[key + "_setting"] = b["setting"] if b else ""
+            r[key + "_cpu_s"] = b["cpu_s"] if b else math.nan
+            r[key + "_bound"] = b["bound"] if b else math.nan
+        for m, (n, nf, nw, why) in s["failures"].items():
+            r[f"{m}_run"], r[f"{m}_failed"], r[f"{m}_warning"], r[f"{m}_check"] = n, nf, nw, why
+        map_rows.append(r)
+    cols: list[str] = []
+    for r in map_rows:
+        cols += [k for k in r if k not in cols]
+    atlas.write_csv(map_rows, out / "maps.csv", cols)
+    prog = progress(d, led, lammps)
+    (out / "cost.json").write_text(json.dumps(prog, indent=1, default=str) + "\n")
+    text = [f"# Speed–accuracy atlas ({d.name})", "",
+            f"CPU spent {prog['spent_cpu_h']:.2f} h; estimated remaining "
+            + (f"{prog['remaining_cpu_h']:.2f} h" if prog["remaining_cpu_h"] is not None
+               else "unknown (pilots missing)")
+            + f"; scenes with a converged reference {prog['scenes_with_converged_reference']} of "
+              f"{prog['scenes']}; documents in the store {prog['documents']}.", "",
+            "## Cheapest setting per scene (|Δ| + 2σ within the tolerance in all five observables)",
+            ""] + (_words(d, summ) or ["(no scene has a converged reference yet)"])
+    (out / "report.md").write_text("\n".join(text) + "\n")
+    return prog
