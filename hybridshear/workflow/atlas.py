@@ -132,8 +132,8 @@ FULL = Design(
                              (20000, 0.1), (20000, 0.03))),
     lammps=(tuple(dict(k=k, dtf=50.0) for k in (1e4, 1e5, 1e6))
             + tuple(dict(k=1e5, dtf=f) for f in (4.0, 10.0, 20.0, 100.0))),
-    lammps_n=500, lammps_coll=(200.0, 1000.0), lammps_eq_strain=(2.0, 50.0),
-    lammps_prod_strain=(10.0, 200.0),
+    lammps_n=500, lammps_coll=(100.0, 400.0), lammps_eq_strain=(1.0, 20.0),
+    lammps_prod_strain=(4.0, 80.0),
 )
 
 QUICK = Design(
@@ -341,8 +341,7 @@ def needed_produce(doc: dict, target: float, safety: float, cap: float) -> float
         v, e = value(doc, k)
         if math.isfinite(v) and v and math.isfinite(e):
             need = max(need, (e / abs(v) / target) ** 2 * prod * safety)
-    digits = 10 ** max(0, int(math.floor(math.log10(need))) - 1)
-    return float(min(cap, math.ceil(need / digits) * digits))
+    return _round_up(need, prod, cap)
 
 
 def rel_se(doc: dict) -> float:
@@ -371,30 +370,54 @@ class Task:
         return scene_hash(self.scene)
 
 
+def _round_up(x: float, lo: float, cap: float) -> float:
+    """``x`` rounded up to two significant digits, within [lo, cap]."""
+    x = max(x, lo)
+    digits = 10 ** max(0, int(math.floor(math.log10(x))) - 1)
+    return float(min(cap, math.ceil(x / digits) * digits))
+
+
 def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
                     ) -> tuple[list[dict], dict | None, bool]:
-    """The runs of one reference size so far: ([scene dicts that exist or are next], the next
-    scene to run or None, done).  Round 0 is the pilot; each later round's length comes from
-    the longest finished run before it (:func:`needed_produce`) for the per-size target
-    ``d.target / inflation(sizes)``."""
+    """The runs of one reference size so far: (scene dicts that exist or are next, the next
+    scene to run or None, done).
+
+    The pilot is a run of ``d.pilot_produce`` at the smallest size N0; the first production of
+    every size N is sized from the pilot's per-block variance (:func:`needed_produce` for the
+    per-size target ``d.target / inflation(sizes)``), scaled by N0/N (the variance of an intensive
+    mean falls as 1/(N c)); each later round (up to ``d.rounds`` productions) is sized from the
+    longest finished run of that size.  Nothing runs at N > N0 before the pilot."""
     sizes = reference_sizes(sc, d)
     per = d.target / inflation(sizes)
-    chain = []
+    n0 = sizes[0]
+    pilot = edmd_scene(sc, n0, d.ref_equilibrate, d.pilot_produce, _seed(sc, n0, 0),
+                       d.n_blocks)
+    pdoc = led.get(pilot)
+    if pdoc is None:
+        return ([pilot], pilot, False) if n == n0 else ([], None, False)
+    if not usable(pdoc):
+        return ([pilot] if n == n0 else []), None, True
+    chain: list[dict] = [pilot] if n == n0 else []
+    doc = pdoc if n == n0 else None
     prod = d.pilot_produce
-    for rnd in range(d.rounds + 1):
+    for rnd in range(1, d.rounds + 1):
+        if doc is not None:
+            if rel_se(doc) <= per:
+                return chain, None, True
+            nxt = needed_produce(doc, per, d.safety, d.max_produce)
+        else:
+            nxt = _round_up(needed_produce(pdoc, per, d.safety, d.max_produce) * n0 / n,
+                            d.pilot_produce, d.max_produce)
+        if doc is not None and nxt <= prod:
+            return chain, None, True   # at the cap
+        prod = nxt
         s = edmd_scene(sc, n, d.ref_equilibrate, prod, _seed(sc, n, rnd), d.n_blocks)
         chain.append(s)
         doc = led.get(s)
         if doc is None:
             return chain, s, False
         if not usable(doc):
-            return chain, None, True   # a failed reference size: not retried
-        if rel_se(doc) <= per or rnd == d.rounds:
-            return chain, None, True
-        nxt = needed_produce(doc, per, d.safety, d.max_produce)
-        if nxt <= prod:
-            return chain, None, True   # at the cap
-        prod = nxt
+            return chain, None, True   # a failed reference run: not retried
     return chain, None, True
 
 
@@ -411,15 +434,15 @@ def reference_docs(sc: AtlasScene, d: Design, led: Ledger) -> dict[int, dict]:
 
 
 def pilot_rate(sc: AtlasScene, d: Design, led: Ledger) -> float | None:
-    """Collisions per particle per unit strain of the scene's largest finished pilot."""
-    for n in reversed(reference_sizes(sc, d)):
-        doc = led.get(edmd_scene(sc, n, d.ref_equilibrate, d.pilot_produce, _seed(sc, n, 0),
-                                 d.n_blocks))
-        if usable(doc):
-            r = doc["observables"].get("collision_rate")
-            if r:
-                return float(r)
-    return None
+    """Collisions per particle per unit strain of the scene's pilot (None before it ran)."""
+    sizes = reference_sizes(sc, d)
+    if not sizes:
+        return None
+    n = sizes[0]
+    doc = led.get(edmd_scene(sc, n, d.ref_equilibrate, d.pilot_produce, _seed(sc, n, 0),
+                             d.n_blocks))
+    r = (doc or {}).get("observables", {}).get("collision_rate") if usable(doc) else None
+    return float(r) if r else None
 
 
 def kappa(doc: dict) -> float:
@@ -430,18 +453,21 @@ def kappa(doc: dict) -> float:
 
 
 def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
-    """Estimated CPU seconds still needed by the reference of ``sc`` (from its pilots: their
-    cost per particle collision and per-block variance, :func:`needed_produce`); inf while a
-    pilot is missing."""
-    per = d.target / inflation(reference_sizes(sc, d))
+    """Estimated CPU seconds still needed by the reference of ``sc``: each next run at the cost
+    per particle collision of the scene's pilot; inf while the pilot is missing."""
     total = 0.0
-    for n in reference_sizes(sc, d):
+    sizes = reference_sizes(sc, d)
+    if not sizes:
+        return 0.0
+    pilot = None
+    for n in sizes:
         chain, nxt, done = reference_chain(sc, n, d, led)
-        if done:
+        if n == sizes[0]:
+            if not chain or led.get(chain[0]) is None:
+                return math.inf
+            pilot = led.get(chain[0])
+        if done or nxt is None:
             continue
-        if len(chain) == 1:
-            return math.inf
-        pilot = led.get(chain[0])
         total += kappa(pilot) * n * (d.ref_equilibrate + float(nxt["produce"]))
     return total
 
@@ -458,9 +484,10 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
         chain, nxt, done = reference_chain(sc, n, d, led)
         if nxt is None:
             continue
-        stage = "pilot" if len(chain) == 1 else "reference"
-        out[stage].append(Task("edmd", nxt, f"{sc.name} reference N={n} "
-                               f"c={nxt['produce']:g} (round {len(chain) - 1})", ()))
+        pilot = n == reference_sizes(sc, d)[0] and len(chain) == 1
+        rnd = len(chain) - 1 if n == reference_sizes(sc, d)[0] else len(chain)
+        out["pilot" if pilot else "reference"].append(Task(
+            "edmd", nxt, f"{sc.name} reference N={n} c={nxt['produce']:g} (round {rnd})", ()))
     for s in d.edmd:
         sd = edmd_scene(sc, s["n"], s["equilibrate"], s["produce"], _seed(sc, "edmd", s["n"],
                                                                          s["produce"]), 20)
@@ -495,18 +522,19 @@ def next_tasks(d: Design, led: Ledger, lammps: bool = True,
         st = per_scene[sc]
         tasks += [Task(t.method, t.scene, t.what, (0, i)) for t in st["theory"]]
         tasks += [Task(t.method, t.scene, t.what, (1, i)) for t in st["pilot"]]
-        tasks += [Task(t.method, t.scene, t.what, (2, i, j)) for j, t in enumerate(st["cheap"])]
     order = sorted(d.scenes, key=lambda sc: (reference_estimate(sc, d, led),
                                              sc not in d.held_out))
     for i, sc in enumerate(order):
         st = per_scene[sc]
-        if not st["pilot"]:
-            tasks += [Task(t.method, t.scene, t.what, (3, i, 0, j))
-                      for j, t in enumerate(st["reference"])]
-            if lammps:  # the dear LAMMPS settings (stiff or small dt) after every reference
-                tasks += [Task(t.method, t.scene, t.what,
-                               (3, i, 1, j) if _cheap_lammps(t.scene) else (5, i, j))
-                          for j, t in enumerate(st["lammps"])]
+        if st["pilot"]:
+            continue
+        tasks += [Task(t.method, t.scene, t.what, (3, i, 0, j)) for j, t in enumerate(st["cheap"])]
+        tasks += [Task(t.method, t.scene, t.what, (3, i, 1, j))
+                  for j, t in enumerate(st["reference"])]
+        if lammps:  # the dear LAMMPS settings (stiff or small dt) after every reference
+            tasks += [Task(t.method, t.scene, t.what,
+                           (3, i, 2, j) if _cheap_lammps(t.scene) else (5, i, j))
+                      for j, t in enumerate(st["lammps"])]
     if extra is not None:
         tasks += [Task(t.method, t.scene, t.what, (4,) + t.priority) for t in extra(d, led)]
     return sorted(tasks, key=lambda t: t.priority)
