@@ -16,7 +16,9 @@ Everything runs through one sweep store (``OUT/store``), one point at a time in 
 where it was.  The report (``--report``, also written at the end of a run) reads whatever the store
 holds: ``references.csv``, ``points.csv``, ``cost.json``, one chart per scene
 (``charts/<scene>.png``), ``maps.png`` and ``maps.csv``, and the planner refitted from the atlas with
-its held-out check (``plan_model.json``, ``planner_check.csv``).
+its held-out check (``plan_model.json``, ``planner_check.csv``): the model is fitted to every scene
+but the held-out ones (:func:`hybridshear.planner.atlas_fit.fit_from_atlas`), its answers on the
+held-out scenes are run (as points of the store) and compared with their references.
 
 Usage::
 
@@ -35,11 +37,146 @@ import sys
 import time
 from pathlib import Path
 
+from hybridshear import methods
+from hybridshear.planner import atlas_fit
+from hybridshear.planner.model import plan
 from hybridshear.sweep.store import Store
 from hybridshear.workflow import atlas
 from hybridshear.workflow.atlas_report import write_report
 
 ROOT = Path(__file__).resolve().parent
+#: the reference must be this many times more precise than the tolerance it judges
+REF_MARGIN = 4.0
+
+
+# ------------------------------------------------------------- the planner's held-out check --
+def _all_rows(d: atlas.Design, led: atlas.Ledger) -> list[dict]:
+    bias = atlas._load_dsmc_bias()
+    rows = []
+    for sc in d.scenes:
+        rows += atlas.point_rows(sc, d, led, None, bias)
+    return rows
+
+
+def _checkable(d: atlas.Design, led: atlas.Ledger):
+    """(held-out scene, its reference) for the held-out scenes with a reference."""
+    out = []
+    for sc in d.held_out:
+        ref = atlas.reference(sc, d, led)
+        if ref:
+            out.append((sc, ref))
+    return out
+
+
+def recommended_scene(choice: dict, sc: atlas.AtlasScene, d: atlas.Design,
+                      led: atlas.Ledger) -> dict | None:
+    """The scene dict that runs the planner's chosen option on ``sc`` (None: cannot be built)."""
+    st = choice["settings"]
+    build = {
+        "edmd": lambda: atlas.edmd_scene(sc, int(st["n_particles"]), float(st["equilibrate"]),
+                                         float(st["produce"]),
+                                         atlas._seed(sc, "plan", st["n_particles"],
+                                                     st["produce"]), 20),
+        "dsmc": lambda: atlas.dsmc_scene(sc, {"n": int(st["n_particles"]), "dt": st["dt"],
+                                              "equilibrate": st["equilibrate"],
+                                              "produce": st["produce"]}),
+        "theory": lambda: atlas.theory_scene(sc),
+        "lammps": lambda: _lammps_recommended(sc, st, d, led),
+    }
+    return build[choice["method"]]()
+
+
+def _lammps_recommended(sc, st, d, led):
+    rate = atlas.pilot_rate(sc, d, led)
+    if rate is None:
+        return None
+    base = atlas.lammps_scene(sc, {"k": st["stiffness"], "dtf": st["dt_fraction"]}, d, rate)
+    base["produce_strain"] = base["produce_strain"] * float(st.get("run_length_x", 1.0))
+    base["n_particles"] = int(st["n_particles"])
+    return methods.get("lammps").scene_from_dict(base).to_dict()
+
+
+def planner_answers(d: atlas.Design, led: atlas.Ledger) -> tuple[dict | None, list[dict]]:
+    """(the model refitted without the held-out scenes, one answer per held-out scene,
+    planned observable and tolerance whose reference is precise enough)."""
+    todo = []
+    for sc, ref in _checkable(d, led):
+        for key, ob in atlas_fit.PLANNED.items():
+            for tol in d.check_tolerances:
+                r = ref.get(key)
+                if r and r["rel_error"] * REF_MARGIN <= tol:
+                    todo.append((sc, key, ob, tol, r))
+    if not todo:
+        return None, []
+    try:
+        model = atlas_fit.fit_from_atlas(_all_rows(d, led),
+                                         exclude=[(s.phi, s.e_n, s.e_t) for s in d.held_out])
+    except ValueError:
+        return None, []
+    out = []
+    for sc, key, ob, tol, r in todo:
+        res = plan(sc.phi, sc.e_n, ob, tol, sc.e_t, model)
+        out.append({"scene": sc, "observable": key, "tolerance": tol, "reference": r,
+                    "answer": res, "run": recommended_scene(res["choice"], sc, d, led)})
+    return model, out
+
+
+def planner_tasks(d: atlas.Design, led: atlas.Ledger) -> list[atlas.Task]:
+    """The runs of the planner's recommendations on the held-out scenes not yet in the store."""
+    _, answers = planner_answers(d, led)
+    tasks, seen = [], set()
+    for i, a in enumerate(answers):
+        s = a["run"]
+        if s is None or led.get(s) is not None:
+            continue
+        t = atlas.Task(a["answer"]["choice"]["method"], s,
+                       f"{a['scene'].name} planner check {a['observable']} "
+                       f"tol {a['tolerance']:g}", (i,))
+        if t.key not in seen and a["answer"]["choice"]["cpu_s"] <= PLAN_CHECK_MAX_CPU:
+            seen.add(t.key)
+            tasks.append(t)
+    return tasks
+
+
+#: a recommendation dearer than this (estimated CPU s) is reported, not run
+PLAN_CHECK_MAX_CPU = 3600.0
+
+
+def planner_check(d: atlas.Design, store: Store, out: Path) -> list[dict]:
+    """Write ``plan_model.json`` and ``planner_check.csv``: per held-out answer the recommended
+    method and settings, the predicted CPU and error bound, and — where the recommended run is
+    in the store — its CPU, its error against the reference and whether it met the tolerance."""
+    led = atlas.Ledger(store)
+    model, answers = planner_answers(d, led)
+    rows = []
+    if model is not None:
+        (out / "plan_model.json").write_text(json.dumps(model, indent=1, default=str) + "\n")
+    for a in answers:
+        c, sc, r = a["answer"]["choice"], a["scene"], a["reference"]
+        doc = led.get(a["run"]) if a["run"] is not None else None
+        row = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "observable": a["observable"],
+               "tolerance": a["tolerance"], "ref_rel_error": r["rel_error"],
+               "method": c["method"],
+               "settings": " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                    for k, v in c["settings"].items()),
+               "predicted_cpu_s": c["cpu_s"], "predicted_bound": c["error_bound"],
+               "planner_met": a["answer"]["met"]}
+        if doc is None:
+            row["run_status"] = ("not run (estimated CPU above "
+                                 f"{PLAN_CHECK_MAX_CPU:g} s)" if c["cpu_s"] > PLAN_CHECK_MAX_CPU
+                                 else "pending")
+        else:
+            v, e = atlas.value(doc, a["observable"]) if atlas.usable(doc) else (float("nan"),) * 2
+            err = v / r["value"] - 1.0
+            row.update(run_status=doc["status"], cpu_s=doc["cost"].get("cpu_s"), error=err,
+                       own_rel_se=abs(e / r["value"]), met=abs(err) <= a["tolerance"],
+                       met_with_2sigma=abs(err) + 2 * abs(e / r["value"]) <= a["tolerance"])
+        rows.append(row)
+    cols = ["phi", "e_n", "e_t", "observable", "tolerance", "ref_rel_error", "method",
+            "settings", "predicted_cpu_s", "predicted_bound", "planner_met", "run_status",
+            "cpu_s", "error", "own_rel_se", "met", "met_with_2sigma"]
+    atlas.write_csv(rows, out / "planner_check.csv", cols)
+    return rows
 
 
 def _deadline(text: str | None) -> float | None:
@@ -82,9 +219,12 @@ def main(argv: list[str] | None = None) -> int:
         store.check_writable()
         t0 = time.time()
         n = atlas.run_all(design, store, lammps=lammps, deadline=deadline,
-                          log=lambda s: print(s, file=sys.stderr, flush=True))
+                          log=lambda s: print(s, file=sys.stderr, flush=True),
+                          extra=planner_tasks)
         print(f"atlas: ran {n} points in {time.time() - t0:.0f} s", file=sys.stderr)
     write_report(design, store, out, lammps=lammps)
+    rows = planner_check(design, store, out)
+    print(f"atlas: report in {out} ({len(rows)} planner checks)", file=sys.stderr)
     return 0
 
 

@@ -340,7 +340,15 @@ class Option:
         return abs(self.sys) + CONFIDENCE * self.stat
 
 
-def _stat_a(model: dict, method: str, obs: str, phi: float) -> float:
+def _stat_a(model: dict, method: str, obs: str, phi: float, e_n: float | None = None) -> float:
+    """Noise amplitude A of ``obs`` at φ; with per-e_n tables (``stat_A_e_n``, the atlas fit)
+    interpolated linearly in e_n between the tabulated values (held outside)."""
+    by_en = model[method].get("stat_A_e_n") or {}
+    if e_n is not None and by_en:
+        keys = sorted((float(k), k) for k, t in by_en.items() if obs in t)
+        if keys:
+            vals = [_interp(by_en[k][obs], phi) for _, k in keys]
+            return float(np.interp(e_n, [x for x, _ in keys], vals))
     table = model[method]["stat_A"].get(obs)
     if table is None:
         raise InputError(f"observable={obs!r} is invalid with this planner model: it holds no "
@@ -358,11 +366,14 @@ def rough_factors(model: dict, obs: str) -> tuple[float, float] | None:
 
 
 def enskog_error(model: dict, obs: str, phi: float, e_n: float) -> float:
-    """Enskog's (DSMC's) relative error against EDMD, interpolated in φ and e_n."""
+    """Enskog's (DSMC's) relative error against EDMD, interpolated in φ and linearly in e_n
+    between the tabulated e_n (held outside)."""
     t = model["dsmc"]["enskog"]
-    v9, v8 = _interp(t["0.9"][obs], phi), _interp(t["0.8"][obs], phi)
-    w = float(np.clip((e_n - 0.8) / 0.1, 0.0, 1.0))
-    return w * v9 + (1.0 - w) * v8
+    keys = sorted((float(k), k) for k, d in t.items() if obs in d and d[obs]["phi"])
+    if not keys:
+        return 0.0
+    vals = [_interp(t[k][obs], phi) for _, k in keys]
+    return float(np.interp(e_n, [x for x, _ in keys], vals))
 
 
 def finite_n_bias(model: dict, phi: float, e_n: float, n: int) -> float:
@@ -386,7 +397,7 @@ def _budget(tol: float, sys: float) -> float:
 def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False) -> Option:
     """EDMD: over N ≥ the smallest disordered one, the cheapest (N, c) meeting ``tol``; rough
     spheres with the measured rough/smooth cost and noise factors (:func:`rough_factors`)."""
-    a = _stat_a(model, "edmd", obs, phi)
+    a = _stat_a(model, "edmd", obs, phi, e_n)
     kap = _interp(model["edmd"]["kappa_cpu_per_particle_collision"], phi)
     factors = rough_factors(model, obs) if rough else None
     if factors is not None:
@@ -415,7 +426,7 @@ def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False) -> Option:
 
 def plan_dsmc(model, phi, e_n, obs, tol) -> Option:
     """Enskog DSMC: N = 2000, δt = 0.1, the run length that meets the noise budget."""
-    a = _stat_a(model, "dsmc", obs, phi)
+    a = _stat_a(model, "dsmc", obs, phi, e_n)
     sys = enskog_error(model, obs, phi, e_n)
     b = _budget(tol, sys)
     n = DSMC_N

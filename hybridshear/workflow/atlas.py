@@ -105,6 +105,7 @@ class Design:
     lammps_eq_strain: tuple[float, float]
     lammps_prod_strain: tuple[float, float]
     n_blocks: int = 20
+    check_tolerances: tuple[float, ...] = (0.01, 0.05)  #: of the planner's held-out check
     disorder_floor: bool = True    #: raise n_lo to the smallest disordered N
 
 
@@ -149,6 +150,7 @@ QUICK = Design(
     lammps=(dict(k=1e4, dtf=50.0),),
     lammps_n=108, lammps_coll=(30.0, 60.0), lammps_eq_strain=(0.5, 5.0),
     lammps_prod_strain=(1.0, 10.0), n_blocks=10, disorder_floor=False,
+    check_tolerances=(0.1, 0.2),
 )
 DESIGNS = {d.name: d for d in (FULL, QUICK)}
 
@@ -760,8 +762,11 @@ def point_rows(sc: AtlasScene, d: Design, led: Ledger, ref: dict | None = None,
                 "reason": (doc.get("reason") or "")[:200], "failed_checks": failed_checks(doc),
                 "cpu_s": float(doc.get("cost", {}).get("cpu_s") or math.nan),
                 "n_particles": doc["scene"].get("n_particles"),
-                "produce": doc["scene"].get("produce"), "dt": doc["scene"].get("dt"),
+                "produce": doc["scene"].get("produce"),
+                "equilibrate": doc["scene"].get("equilibrate"), "dt": doc["scene"].get("dt"),
                 "stiffness": doc["scene"].get("stiffness"),
+                "equilibrate_strain": doc["scene"].get("equilibrate_strain"),
+                "produce_strain": doc["scene"].get("produce_strain"),
                 "dt_fraction": doc["scene"].get("dt_fraction"),
                 "Q6": (doc.get("observables") or {}).get("Q6")}
         for k in OBSERVABLES:
@@ -786,7 +791,8 @@ def point_rows(sc: AtlasScene, d: Design, led: Ledger, ref: dict | None = None,
 
 _HAS_DT_BIAS = {"dsmc": True}
 POINT_COLUMNS = ("phi", "e_n", "e_t", "scene", "method", "setting", "reference_run", "status",
-                 "failed_checks", "reason", "cpu_s", "n_particles", "produce", "dt", "stiffness",
+                 "failed_checks", "reason", "cpu_s", "n_particles", "produce", "equilibrate", "dt",
+                 "stiffness", "equilibrate_strain", "produce_strain",
                  "dt_fraction", "Q6", "observable", "value", "error", "ref", "ref_error",
                  "ref_converged", "sys", "stat", "z", "resolved", "bound", "dsmc_dt_bias")
 
