@@ -835,7 +835,7 @@ def write_csv(rows: list[dict], path: Path, columns: Iterable[str]) -> None:
         w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()
+            w.writerow({k: (f"{v:.8g}" if isinstance(v, float) else v) for k, v in r.items()
                         if k in cols})
 
 

@@ -1,0 +1,167 @@
+"""The speed–accuracy atlas (hybridshear.workflow.atlas, workflows/atlas.py) and the planner's refit
+from it (hybridshear.planner.atlas_fit)."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridshear.sweep.store import Store
+from hybridshear.workflow import atlas
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------------ the 1/N extrapolation ---
+def test_extrapolation_recovers_a_line_exactly():
+    ns = [500, 1372, 4000]
+    vals = [2.0 + 30.0 / n for n in ns]
+    f = atlas.extrapolate(ns, vals, [0.01, 0.01, 0.01])
+    assert f["value"] == pytest.approx(2.0, rel=1e-12)
+    assert f["slope"] == pytest.approx(30.0, rel=1e-9)
+    assert f["chi2"] == pytest.approx(0.0, abs=1e-18)
+    # equal errors: the standard error of v∞ is σ times the design's inflation factor
+    assert f["error"] == pytest.approx(0.01 * atlas.inflation(ns), rel=1e-9)
+
+
+def test_extrapolation_error_is_the_scatter_of_repeated_fits():
+    rng = np.random.default_rng(7)
+    ns = np.array([500, 2048, 4000])
+    sig = np.array([0.02, 0.01, 0.015])
+    fits = [atlas.extrapolate(list(ns), list(1.0 - 5.0 / ns + rng.normal(0, sig)), list(sig))
+            for _ in range(4000)]
+    v = np.array([f["value"] for f in fits])
+    assert abs(v.mean() - 1.0) < 4 * fits[0]["error"] / math.sqrt(len(v))
+    assert v.std() == pytest.approx(fits[0]["error"], rel=0.05)
+    # χ² of a true model has one degree of freedom: mean 1
+    assert np.mean([f["chi2"] for f in fits]) == pytest.approx(1.0, rel=0.1)
+
+
+# ------------------------------------------------------------------- run lengths, sizes -----
+def _doc(rel: float, produce: float) -> dict:
+    obs = {"T": 2.0, "pressure": 3.0, "shear_stress": 1.0, "nu": 4.0}
+    return {"scene": {"produce": produce, "shear_rate": 1.0}, "observables": obs,
+            "errors": {k: rel * v for k, v in obs.items()}}
+
+
+def test_needed_produce_scales_the_variance_as_one_over_the_length():
+    # σ_rel = 1 % at 1000 collisions per particle; 0.2 % needs 25 × as long, × safety 1.3
+    need = atlas.needed_produce(_doc(0.01, 1000.0), 0.002, 1.3, 1e9)
+    exact = 1000.0 * 25.0 * 1.3 * 1.25  # η* carries √(1 + 1/4) × the error of −P_xy here
+    assert exact <= need < 1.1 * exact
+    assert atlas.needed_produce(_doc(0.01, 1000.0), 0.002, 1.3, 5000.0) == 5000.0
+    assert atlas.needed_produce(_doc(1e-4, 1000.0), 0.002, 1.3, 1e9) == 1000.0
+
+
+def test_reference_boxes_stay_below_the_critical_size():
+    crit = atlas._read_critical()
+    for sc in atlas.FULL.scenes:
+        sizes = atlas.reference_sizes(sc, atlas.FULL)
+        assert len(sizes) >= 3, sc
+        lmax, why = atlas.box_limit(sc.phi, sc.e_n)
+        for n in sizes:
+            assert atlas.box_side(n, sc.phi) <= lmax
+        row = crit.get((sc.e_n, sc.phi))
+        if row and math.isfinite(row["measured"]):
+            assert lmax <= atlas.BOX_SAFETY * row["measured"] + 1e-9
+        assert min(sizes) >= atlas.smallest_disordered_n(sc.phi, sc.e_n)
+
+
+def test_eta_star_is_the_theory_documents_own():
+    from hybridshear import methods
+    m = methods.get("theory")
+    doc = dict(m.run(m.scene_class(phi=0.3, e_n=0.8)))
+    v, _ = atlas.value(doc, "eta_star")
+    assert v == pytest.approx(doc["observables"]["eta_star"], rel=1e-9)
+
+
+def test_pareto_and_cheapest():
+    cost = np.array([1.0, 2.0, 3.0, 0.5, np.nan])
+    err = np.array([0.1, 0.05, 0.07, 0.2, 0.01])
+    assert list(atlas.pareto(cost, err)) == [3, 0, 1]
+
+    def rows(label, method, cpu, bound, status="ok"):
+        return [{"setting": label, "method": method, "cpu_s": cpu, "bound": bound,
+                 "status": status, "reference_run": False, "ref_converged": True}
+                for _ in atlas.OBSERVABLES]
+    rs = rows("a", "edmd", 10.0, 0.004) + rows("b", "dsmc", 1.0, 0.03) + \
+        rows("c", "theory", 0.01, 0.2) + rows("d", "lammps", 0.1, 0.001, "failed")
+    assert atlas.cheapest(rs, 0.01)["setting"] == "a"
+    assert atlas.cheapest(rs, 0.05)["setting"] == "b"
+    assert atlas.cheapest(rs, 0.0001) is None
+
+
+# ----------------------------------------------------------------- a tiny atlas, end to end --
+TINY = dataclasses.replace(
+    atlas.QUICK, name="tiny", scenes=(atlas.AtlasScene(0.3, 0.8),), held_out=(),
+    n_lo=108, n_hi=500, ref_equilibrate=50.0, pilot_produce=100.0, max_produce=300.0,
+    edmd=(dict(n=32, equilibrate=50.0, produce=100.0),),
+    dsmc=(dict(n=500, dt=0.1, equilibrate=10.0, produce=30.0),), lammps=(), n_blocks=10)
+
+
+def test_tiny_atlas_runs_resumes_and_reports(tmp_path):
+    store = Store(tmp_path / "store")
+    log: list[str] = []
+    n = atlas.run_all(TINY, store, lammps=False, log=log.append)
+    sizes = atlas.reference_sizes(TINY.scenes[0], TINY)
+    assert sizes == (108, 256, 500)
+    assert n >= 1 + 1 + 1 + len(sizes)  # theory, EDMD and DSMC settings, one run per size
+    assert atlas.run_all(TINY, store, lammps=False, log=log.append) == 0  # resumed: nothing left
+    from hybridshear.workflow.atlas_report import write_report
+    prog = write_report(TINY, store, tmp_path, lammps=False)
+    with open(tmp_path / "references.csv") as fh:
+        refs = list(csv.DictReader(fh))
+    assert {r["observable"] for r in refs} == set(atlas.OBSERVABLES)
+    for r in refs:
+        assert int(r["n_sizes"]) == 3 and float(r["rel_error"]) > 0
+        assert set(["phi", "e_n", "e_t", "value"]) <= set(r)
+    with open(tmp_path / "points.csv") as fh:
+        pts = list(csv.DictReader(fh))
+    methods_ = {r["method"] for r in pts}
+    assert {"edmd", "dsmc", "theory"} <= methods_
+    for r in pts:  # the systematic part is value/ref − 1, z its ratio to the combined error
+        if r["sys"] not in ("", "nan"):
+            v, ref, e, re_ = (float(r[k]) for k in ("value", "ref", "error", "ref_error"))
+            assert float(r["sys"]) == pytest.approx(v / ref - 1, rel=1e-4, abs=1e-6)
+            assert float(r["z"]) == pytest.approx((v - ref) / math.hypot(e, re_), rel=1e-3)
+    assert (tmp_path / "maps.png").stat().st_size > 1000
+    assert (tmp_path / "charts" / f"{TINY.scenes[0].name}.png").exists()
+    assert prog["spent_cpu_s"] > 0 and prog["remaining_cpu_s"] == 0.0
+
+
+@pytest.mark.slow
+def test_quick_workflow_end_to_end(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "atlas"
+    r = subprocess.run([sys.executable, str(ROOT / "workflows" / "atlas.py"), str(out), "--quick"],
+                       capture_output=True, text=True, env=env, timeout=3000)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for f in ("references.csv", "points.csv", "maps.png", "maps.csv", "cost.json",
+              "planner_check.csv", "plan_model.json", "report.md"):
+        assert (out / f).exists(), f
+    assert len(list((out / "charts").glob("*.png"))) == len(atlas.QUICK.scenes)
+    with open(out / "planner_check.csv") as fh:
+        checks = list(csv.DictReader(fh))
+    assert checks and all(c["run_status"] in ("ok", "warning", "failed") for c in checks)
+    model = json.loads((out / "plan_model.json").read_text())
+    assert [0.5, 0.8, -1.0] in model["source"]["held_out"]
+    assert all(s[:2] != [0.5, 0.8] for s in model["source"]["scenes"])
+    # resumable: a second run finds nothing to do
+    r2 = subprocess.run([sys.executable, str(ROOT / "workflows" / "atlas.py"), str(out),
+                         "--quick"], capture_output=True, text=True, env=env, timeout=3000)
+    assert "ran 0 points" in r2.stderr
+
+
+def test_bad_until_is_one_line_and_exit_2(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(ROOT / "workflows" / "atlas.py"), str(tmp_path),
+                        "--until", "noon"], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 2 and "--until" in r.stderr and len(r.stderr.strip().splitlines()) == 1
