@@ -10,9 +10,11 @@ figures in :mod:`hybridshear.workflow.atlas_figures`).
   stability of uniform shear flow (:func:`hybridshear.theory.stability.critical_size`), times
   :data:`BOX_SAFETY`; :func:`reference_sizes` — the ≥ 3 FCC sizes of a reference below it.
 * :func:`next_tasks` — the points still to run, in order, from what the store holds: the theory;
-  the pilot runs of every reference size (their per-block variance sets the production length,
-  :func:`needed_produce`); the cheap EDMD and DSMC settings of every scene; then scene by scene,
-  cheapest reference first, the reference productions and the LAMMPS settings.  The run loop
+  one pilot run per scene at its smallest reference size (its per-block variance sets every size's
+  production length, :func:`needed_produce`, :func:`reference_chain`); then scene by scene in
+  :func:`scene_order` (cheapest remaining reference first, fitted and held-out scenes
+  alternating) the cheap EDMD and DSMC settings, the reference productions and the cheap LAMMPS
+  settings; the planner's held-out recommendations; the dear LAMMPS settings last.  The loop
   (:func:`run_all`) runs the first task, reads the store again and repeats, so that it resumes
   wherever it was stopped (EDMD points resume from their checkpoints).
 * :func:`reference` — per scene and observable the 1/N extrapolation of the reference sizes
@@ -512,20 +514,33 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
     return out
 
 
+def scene_order(d: Design, led: Ledger) -> list[AtlasScene]:
+    """The scenes by remaining reference cost (cheapest first), fitted and held-out scenes
+    alternating while both remain (the planner's held-out check needs both)."""
+    key = {sc: reference_estimate(sc, d, led) for sc in d.scenes}
+    fit = sorted((sc for sc in d.scenes if sc not in d.held_out), key=key.get)
+    held = sorted((sc for sc in d.scenes if sc in d.held_out), key=key.get)
+    out = []
+    while fit or held:
+        for group in (fit, held):
+            if group:
+                out.append(group.pop(0))
+    return out
+
+
 def next_tasks(d: Design, led: Ledger, lammps: bool = True,
                extra: Callable[[Design, Ledger], list[Task]] | None = None) -> list[Task]:
     """Every task that can run now, in the atlas's order (module docstring): theory, pilots,
-    cheap settings, then scene by scene (cheapest remaining reference first; the held-out scenes
-    of the planner check first among equals) the reference rounds and the LAMMPS settings, then
-    ``extra`` (the planner's held-out recommendations)."""
+    then scene by scene in :func:`scene_order` the cheap EDMD and DSMC settings, the reference
+    rounds and the cheap LAMMPS settings; then ``extra`` (the planner's held-out
+    recommendations); then the dear LAMMPS settings."""
     per_scene = {sc: scene_tasks(sc, d, led) for sc in d.scenes}
     tasks: list[Task] = []
     for i, sc in enumerate(d.scenes):
         st = per_scene[sc]
         tasks += [Task(t.method, t.scene, t.what, (0, i)) for t in st["theory"]]
         tasks += [Task(t.method, t.scene, t.what, (1, i)) for t in st["pilot"]]
-    order = sorted(d.scenes, key=lambda sc: (reference_estimate(sc, d, led),
-                                             sc not in d.held_out))
+    order = scene_order(d, led)
     for i, sc in enumerate(order):
         st = per_scene[sc]
         if st["pilot"]:
@@ -841,33 +856,58 @@ def write_csv(rows: list[dict], path: Path, columns: Iterable[str]) -> None:
 
 # ------------------------------------------------------------------------------ the cost -----
 def cost_summary(d: Design, led: Ledger, lammps: bool = True) -> dict[str, Any]:
-    """CPU seconds spent (every document of the design in the store) and an estimate of what
-    remains: the references from their pilots (:func:`reference_estimate`), the other tasks from
-    the median CPU seconds of the same kind already run (per method and setting)."""
+    """CPU seconds spent (every document in the store) and an estimate of what remains: the
+    references from their pilots (:func:`reference_estimate`), the EDMD settings at the scene
+    pilot's cost per particle collision, the other settings at the median CPU seconds of the same
+    setting where it already ran; ``scene_order`` is the order of the scenes after the pilots
+    (cheapest remaining reference first) with their estimates."""
     spent = sum(float(x.get("cost", {}).get("cpu_s") or 0.0) for x in led.docs.values())
-    tasks = next_tasks(d, led, lammps)
     done_by: dict[str, list[float]] = {}
+    done = 0
     for sc in d.scenes:
         for method, label, doc, is_ref in scene_points(sc, d, led):
+            done += 1
             if not is_ref:
                 done_by.setdefault(label, []).append(float(doc["cost"].get("cpu_s") or 0.0))
-    remain_ref = sum(reference_estimate(sc, d, led) for sc in d.scenes)
+    remain_ref = 0.0
     remain_other = 0.0
     unknown = 0
-    pending: list[str] = []
+    planned = 0
+    order = []
     for sc in d.scenes:
+        est = reference_estimate(sc, d, led)
+        remain_ref += est
         st = scene_tasks(sc, d, led)
+        pilot = None
+        sizes = reference_sizes(sc, d)
+        if sizes:
+            pilot = led.get(edmd_scene(sc, sizes[0], d.ref_equilibrate, d.pilot_produce,
+                                       _seed(sc, sizes[0], 0), d.n_blocks))
+        other = 0.0
         for stage in ("cheap", "lammps", "theory"):
             for t in st[stage]:
+                planned += 1
                 label = _LABEL[t.method](t.scene)
-                if label in done_by:
-                    remain_other += float(np.median(done_by[label]))
+                if t.method in _PER_COLLISION and usable(pilot):
+                    other += kappa(pilot) * t.scene["n_particles"] * (
+                        t.scene["equilibrate"] + t.scene["produce"])
+                elif label in done_by:
+                    other += float(np.median(done_by[label]))
                 else:
                     unknown += 1
-        if not lammps or pilot_rate(sc, d, led) is None:
-            pending.append(sc.name)
-    n_design = sum(1 for _ in led.docs)
+        if lammps and pilot_rate(sc, d, led) is None:
+            unknown += len(d.lammps)
+            planned += len(d.lammps)
+        remain_other += other
+        planned += sum(1 for n in sizes if not reference_chain(sc, n, d, led)[2])
+        order.append((sc.name, est, other))
+    order.sort(key=lambda x: x[1])
     return {"spent_cpu_s": spent, "remaining_reference_cpu_s": remain_ref,
-            "remaining_other_cpu_s": remain_other, "tasks_ready": len(tasks),
-            "tasks_unknown_cost": unknown, "documents": n_design,
-            "scenes_without_lammps_plan": pending}
+            "remaining_other_cpu_s": remain_other, "points_done": done,
+            "points_still_planned": planned, "points_of_unknown_cost": unknown,
+            "documents": len(led.docs),
+            "scene_order": [{"scene": n, "reference_cpu_s": e, "settings_cpu_s": o}
+                            for n, e, o in order]}
+
+
+_PER_COLLISION = {"edmd": True}

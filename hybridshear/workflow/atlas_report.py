@@ -37,7 +37,10 @@ def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]
     ref_done = sum(1 for sc in d.scenes
                    if all(r.get("converged") for r in atlas.reference(sc, d, led).values())
                    and atlas.reference(sc, d, led))
-    cs.update(remaining_cpu_s=remain, spent_cpu_h=cs["spent_cpu_s"] / 3600.0,
+    cs.update(remaining_cpu_s=remain,
+              fraction_done_by_points=(cs["points_done"] / (cs["points_done"]
+                                                            + cs["points_still_planned"])
+                                       if cs["points_done"] + cs["points_still_planned"] else None), spent_cpu_h=cs["spent_cpu_s"] / 3600.0,
               remaining_cpu_h=remain / 3600.0 if math.isfinite(remain) else None,
               fraction_done_by_cpu=(cs["spent_cpu_s"] / (cs["spent_cpu_s"] + remain)
                                     if math.isfinite(remain) and cs["spent_cpu_s"] + remain > 0
