@@ -124,16 +124,22 @@ def scene_chart(sc: AtlasScene, rows: list[dict[str, Any]], ref: dict[str, dict]
             extra = " FAILED: " + (r0["reason"] or r0["failed_checks"])[:38]
         elif r0["status"] == "warning":
             extra = " warn: " + r0["failed_checks"][:38]
+        zs = [abs(r["z"]) for r in rr if math.isfinite(r["z"])]
+        if zs:
+            extra = f"  |Δ|/σ_c ≤ {max(zs):.1f}" + extra
         cpu = r0["cpu_s"]
         handles.append(Line2D([], [], marker=mk, color=col, ls="none", ms=8, mec=col))
         texts.append(f"{label}  {cpu:.3g} s{extra}" if math.isfinite(cpu) else f"{label}{extra}")
-    handles += [Line2D([], [], marker="o", color="0.3", mfc="0.3", ls="none"),
+    handles += [Line2D([], [], ls="none"),
+                Line2D([], [], marker="o", color="0.3", mfc="0.3", ls="none"),
                 Line2D([], [], marker="o", color="0.3", mfc="white", ls="none"),
                 Line2D([], [], marker="o", mfc="none", mec="red", ls="none", ms=12),
                 Line2D([], [], marker="X", color="0.5", mec="red", ls="none", ms=9),
                 Line2D([], [], color="k", ls="--"),
                 Line2D([], [], color="0.85", lw=8)]
-    texts += ["filled: systematic error resolved (> 3 combined σ)",
+    texts += ["|Δ|/σ_c: largest difference from the reference over the five observables, "
+              "in combined standard errors",
+              "filled: systematic error resolved (> 3 combined σ)",
               "open: not resolved; bar = own standard error",
               "red ring: run finished with a failed check (warning)",
               "✕ on top edge: run failed",

@@ -115,5 +115,33 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
               f"{prog['scenes']}; documents in the store {prog['documents']}.", "",
             "## Cheapest setting per scene (|Δ| + 2σ within the tolerance in all five observables)",
             ""] + (_words(d, summ) or ["(no scene has a converged reference yet)"])
+    text += ["", "## Cost and order", "",
+             "Remaining reference CPU per scene, from each scene's pilot (its per-block variance "
+             "and its cost per particle collision), in the order the run takes them "
+             "(cheapest first, fitted and held-out scenes alternating):", "",
+             "| scene | reference CPU s still needed | settings CPU s still needed |",
+             "|---|---|---|"]
+    names = [sc.name for sc in atlas.scene_order(d, led)]
+    est = {x["scene"]: x for x in prog["scene_order"]}
+    text += [f"| {n} | {est[n]['reference_cpu_s']:.0f} | {est[n]['settings_cpu_s']:.0f} |"
+             for n in names]
+    text += ["", "## Files", "",
+             "- `references.csv`: per scene and observable the EDMD reference extrapolated in 1/N "
+             "(value, error, rel_error, n_sizes, the sizes, their run lengths and values, slope, "
+             "χ², converged = rel_error ≤ target with ≥ 3 sizes, failed checks of its runs).",
+             "- `points.csv`: every run against its scene's reference: `sys` = value/ref − 1 (the "
+             "systematic part), `stat` = own standard error / ref (the statistical part), `z` = "
+             "(value − ref)/combined standard error, `bound` = |sys| + 2 stat, CPU s, status and "
+             "failed checks; DSMC rows carry the time-step bias of dsmc_bias/bias.json where it "
+             "was measured (`dsmc_dt_bias`).",
+             "- `charts/<scene>.png`: error against CPU per observable with the Pareto front; "
+             "every setting named in the table beside the panels.",
+             "- `maps.png`, `maps.csv`: cheapest setting reaching 1 % and 5 % per (φ, e_n), and "
+             "the failure map per method.",
+             "- `cost.json`: CPU spent and remaining, points done and still planned.",
+             "- `plan_model.json`, `planner_check.csv`: the planner refitted without the "
+             "held-out scenes, and its answers on them run and compared with the references.",
+             "", "Resume: `nice -n 10 python workflows/atlas.py` (the store is "
+             "`workflows/results/atlas/store`; a stopped run continues where it was)."]
     (out / "report.md").write_text("\n".join(text) + "\n")
     return prog
