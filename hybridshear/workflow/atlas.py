@@ -54,6 +54,8 @@ BOX_SAFETY = 0.85
 ETA_PREFACTOR = 16.0 / 5.0 * math.sqrt(math.pi)
 #: a method point "reaches" a tolerance when |Δ| + REACH_SIGMA σ_own ≤ tol (the planner's rule)
 REACH_SIGMA = 2.0
+#: a reference judges a tolerance when its relative error is this many times smaller
+REF_MARGIN = 4.0
 #: a systematic difference is resolved beyond this many combined standard errors
 RESOLVED_SIGMA = 3.0
 ROOT = Path(__file__).resolve().parents[2]
@@ -825,15 +827,16 @@ def pareto(cost: np.ndarray, err: np.ndarray) -> np.ndarray:
 
 
 def cheapest(rows: list[dict[str, Any]], tol: float) -> dict[str, Any] | None:
-    """The cheapest non-reference point of one scene whose ``bound`` ≤ ``tol`` for every atlas
-    observable it has (all five; the reference must be converged), or None."""
+    """The cheapest non-reference point of one scene whose ``bound`` ≤ ``tol`` for all five
+    atlas observables, or None (whether the reference is precise enough to judge ``tol`` is the
+    caller's: :data:`REF_MARGIN`)."""
     by: dict[str, list[dict]] = {}
     for r in rows:
         if not r["reference_run"]:
             by.setdefault(r["setting"], []).append(r)
     best = None
     for label, rs in by.items():
-        if len(rs) < len(OBSERVABLES) or any(not r["ref_converged"] for r in rs):
+        if len(rs) < len(OBSERVABLES):
             continue
         if all(math.isfinite(r["bound"]) and r["bound"] <= tol for r in rs) and \
                 rs[0]["status"] == "ok":

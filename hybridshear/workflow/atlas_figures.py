@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridshear import methods
 from hybridshear.workflow.atlas import OBSERVABLES, AtlasScene, pareto
 
 #: method → colour map and marker cycle of its settings
@@ -193,18 +194,21 @@ def maps(scenes: list[AtlasScene], summary: dict[str, dict[str, Any]], path: Pat
 
     for ax, tol, key in ((axes[0], 0.01, "best_1"), (axes[1], 0.05, "best_5")):
         frame(ax, f"cheapest setting with |Δ| + 2σ ≤ {100 * tol:g} % in T, p, −P_xy, ν and η* "
-                  "(colour: method; text: setting, CPU s)")
+                  "(colour: method; text: setting, CPU s; judged where the 1/N-extrapolated "
+                  f"reference is ≤ {100 * tol / 4:g} %)")
         for i, p in enumerate(phis):
             for j, (e, t) in enumerate(rows):
                 sc = cell.get((p, e, t))
                 if sc is None:
                     continue
                 s = summary.get(sc.name, {})
-                if not s.get("reference"):
+                if not s.get(key + "_judged"):
                     ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, color="0.93",
                                                hatch="//", ec="0.8"))
-                    ax.text(i, j, "reference\nnot converged", ha="center", va="center",
-                            fontsize=6, color="0.45")
+                    e = s.get("reference_rel_error", math.inf)
+                    ax.text(i, j, "reference\n" + (f"±{100 * e:.2g} %: too coarse"
+                                                    if math.isfinite(e) else "pending"),
+                            ha="center", va="center", fontsize=6, color="0.45")
                     continue
                 b = s.get(key)
                 if b is None:
@@ -214,8 +218,9 @@ def maps(scenes: list[AtlasScene], summary: dict[str, dict[str, Any]], path: Pat
                 ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1,
                                            color=METHOD_COLOUR.get(b["method"], "0.5"),
                                            alpha=0.35))
-                ax.text(i, j, f"{_short(b['setting'])}\n{b['cpu_s']:.3g} s", ha="center",
-                        va="center", fontsize=6.2)
+                ax.text(i, j, f"{_short(b['setting'])}\n{b['cpu_s']:.3g} s"
+                        + ("" if s.get("reference") else "\n(ref. not yet 0.2 %)"),
+                        ha="center", va="center", fontsize=6.2)
         ax.legend(handles=[Patch(color=c, alpha=0.35, label=m) for m, c in METHOD_COLOUR.items()],
                   loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     cmap = matplotlib.colormaps["Reds"]
@@ -226,6 +231,10 @@ def maps(scenes: list[AtlasScene], summary: dict[str, dict[str, Any]], path: Pat
             for j, (e, t) in enumerate(rows):
                 sc = cell.get((p, e, t))
                 f = summary.get(sc.name, {}).get("failures", {}).get(m) if sc else None
+                if sc is not None and sc.rough and methods.get(m).smooth_only:
+                    ax.text(i, j, "smooth spheres only", ha="center", va="center",
+                            fontsize=5.8, color="0.5")
+                    continue
                 if not f or not f[0]:
                     continue
                 n, nf, nw, why = f

@@ -19,15 +19,23 @@ from hybridshear.workflow import atlas
 from hybridshear.workflow.atlas_figures import failure_summary, maps, scene_chart
 
 TOLERANCES = {"best_1": 0.01, "best_5": 0.05}
+#: a scene gets its chart once one of these has a point beside the reference runs
+_SIMULATIONS = {"edmd", "dsmc", "lammps"}
 
 
 def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str, Any]:
-    """Reference converged (all five observables), cheapest at 1 % and 5 %, failures."""
-    conv = bool(ref) and all(ref.get(k, {}).get("converged") for k in atlas.OBSERVABLES)
-    return {"reference": conv,
-            "best_1": atlas.cheapest(rows, 0.01) if conv else None,
-            "best_5": atlas.cheapest(rows, 0.05) if conv else None,
-            "failures": failure_summary(rows)}
+    """Reference converged (all five observables), its largest relative error, cheapest at 1 %
+    and 5 % (judged where the reference has all five observables from ≥ 3 sizes and is
+    :data:`~hybridshear.workflow.atlas.REF_MARGIN` times more precise than the tolerance), and
+    the failures."""
+    full = bool(ref) and all(k in ref and ref[k]["n_sizes"] >= 3 for k in atlas.OBSERVABLES)
+    err = max(ref[k]["rel_error"] for k in atlas.OBSERVABLES) if full else math.inf
+    conv = full and all(ref[k]["converged"] for k in atlas.OBSERVABLES)
+    out = {"reference": conv, "reference_rel_error": err, "failures": failure_summary(rows)}
+    for key, tol in TOLERANCES.items():
+        out[key + "_judged"] = err * atlas.REF_MARGIN <= tol
+        out[key] = atlas.cheapest(rows, tol) if out[key + "_judged"] else None
+    return out
 
 
 def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]:
@@ -53,11 +61,15 @@ def _words(d: atlas.Design, summ: dict[str, dict]) -> list[str]:
     lines = []
     for sc in d.scenes:
         s = summ.get(sc.name, {})
-        if not s.get("reference"):
+        if not (s.get("best_1_judged") or s.get("best_5_judged")):
             continue
-        parts = []
+        parts = [] if s.get("reference") else [
+            f"(reference ±{100 * s['reference_rel_error']:.2g} %, above the 0.2 % target)"]
         for key, tol in TOLERANCES.items():
             b = s.get(key)
+            if not s.get(key + "_judged"):
+                parts.append(f"{100 * tol:g} %: reference not precise enough")
+                continue
             parts.append(f"{100 * tol:g} %: " + (f"{b['setting']} ({b['cpu_s']:.3g} CPU s, bound "
                                                  f"{100 * b['bound']:.2g} %)" if b else "none"))
         lines.append(f"- {sc.label()}: " + "; ".join(parts))
@@ -84,7 +96,7 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
         rows = atlas.point_rows(sc, d, led, ref, bias)
         pt_rows += rows
         summ[sc.name] = scene_summary(sc, rows, ref)
-        if rows:
+        if any(not r["reference_run"] and r["method"] in _SIMULATIONS for r in rows):
             scene_chart(sc, rows, ref, out / "charts" / f"{sc.name}.png")
     atlas.write_csv(ref_rows, out / "references.csv", atlas.REFERENCE_COLUMNS)
     atlas.write_csv(pt_rows, out / "points.csv", atlas.POINT_COLUMNS)
@@ -92,7 +104,8 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
     map_rows = []
     for sc in d.scenes:
         s = summ[sc.name]
-        r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "reference_converged": s["reference"]}
+        r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "reference_converged": s["reference"],
+             "reference_rel_error": s["reference_rel_error"]}
         for key in TOLERANCES:
             b = s.get(key)
             r[key + "_setting"] = b["setting"] if b else ""
