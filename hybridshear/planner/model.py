@@ -4,7 +4,10 @@ The answer comes from a small cost/error model fitted to the speed–accuracy da
 (``workflows/speed_accuracy.py`` → ``speed_accuracy.csv``) and the cross-check report
 (``workflows/crosscheck.py`` → ``crosscheck.csv``), shipped as ``hybridshear/data/plan_model.json``
 and regenerable with :func:`fit_model` (``hybridshear plan --refit CSV [--crosscheck CSV]
---write-model PATH``).
+--write-model PATH``).  :func:`hybridshear.planner.atlas_fit.fit_from_atlas` fits the same model
+from the speed–accuracy atlas (``workflows/atlas.py``), with the noise amplitudes and Enskog's
+error tabulated per e_n as well (``stat_A_e_n``, ``dsmc.enskog`` keyed by e_n), interpolated
+linearly in e_n by :func:`_stat_a` and :func:`enskog_error`.
 
 The model, per method (relative errors, "rate" = particle collisions; φ-dependent coefficients are
 tabulated at the data's φ and interpolated linearly, held constant outside):

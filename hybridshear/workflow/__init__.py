@@ -14,6 +14,9 @@ tests check, lives here:
 * :mod:`~hybridshear.workflow.crosscheck` — EDMD against DSMC, LAMMPS and Carnahan–Starling.
 * :mod:`~hybridshear.workflow.viscosity` — η* of the driven USF by EDMD against the Enskog DSMC.
 * :mod:`~hybridshear.workflow.speed` — speed against accuracy: rows, labels, the Pareto front.
+* :mod:`~hybridshear.workflow.atlas` — the speed–accuracy atlas: design, 1/N-extrapolated
+  references, the ordered points of its sweep store, rows against the references (with
+  :mod:`~hybridshear.workflow.atlas_figures` and :mod:`~hybridshear.workflow.atlas_report`).
 
 Modules are imported on use (``from hybridshear.workflow import dynamics``); none imports the CLI.
 """
