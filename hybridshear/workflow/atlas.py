@@ -129,7 +129,7 @@ FULL = Design(
     scenes=_grid(_PHIS, _EN) + _grid((0.1, 0.3, 0.5), (0.9,), 1.0),
     held_out=HELD_OUT,
     target=0.002, n_sizes=3, n_lo=500, n_hi=4000, ref_equilibrate=1000.0, pilot_produce=1000.0,
-    max_produce=1e6, rounds=2, safety=1.3,
+    max_produce=1e6, rounds=3, safety=1.3,
     edmd=tuple(dict(n=n, equilibrate=500.0, produce=c) for n in (108, 256, 500)
                for c in (500.0, 2000.0, 8000.0)),
     dsmc=tuple(dict(n=n, dt=dt, equilibrate=100.0, produce=500.0)
