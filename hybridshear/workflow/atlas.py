@@ -478,6 +478,32 @@ def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
     return total
 
 
+def pilot_estimate(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float] | None:
+    """(CPU seconds of the first production round of every size as the pilot predicted it, CPU
+    seconds all production rounds took) for a scene whose reference runs are all done; None
+    otherwise.  Their ratio measures how far the pilot's per-block variance underestimates."""
+    sizes = reference_sizes(sc, d)
+    if not sizes:
+        return None
+    chains = [reference_chain(sc, n, d, led) for n in sizes]
+    if not all(done for _, _, done in chains):
+        return None
+    pilot = led.get(chains[0][0][0])
+    if not usable(pilot):
+        return None
+    per = d.target / inflation(sizes)
+    c0 = needed_produce(pilot, per, d.safety, d.max_produce)
+    pred, actual = 0.0, 0.0
+    for n, (chain, _, _) in zip(sizes, chains):
+        c = c0 if n == sizes[0] else _round_up(c0 * sizes[0] / n, d.pilot_produce, d.max_produce)
+        if n != sizes[0] or rel_se(pilot) > per:
+            pred += kappa(pilot) * n * (d.ref_equilibrate + c)
+        runs = chain[1:] if n == sizes[0] else chain
+        actual += sum(float((led.get(s) or {}).get("cost", {}).get("cpu_s") or 0.0)
+                      for s in runs)
+    return pred, actual
+
+
 def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]:
     """The tasks of one scene not yet in the store, by stage."""
     out: dict[str, list[Task]] = {"theory": [], "pilot": [], "cheap": [], "reference": [],

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+
+import numpy as np
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +43,12 @@ def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str
 def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]:
     """CPU seconds spent and remaining, points done, fraction done (by CPU)."""
     cs = atlas.cost_summary(d, led, lammps)
+    ratios = [p for p in (atlas.pilot_estimate(sc, d, led) for sc in d.scenes) if p and p[0] > 0]
+    factor = float(np.median([a / p for p, a in ratios])) if ratios else 1.0
+    cs["pilot_underestimate_factor"] = factor
+    cs["pilot_underestimate_scenes"] = len(ratios)
+    cs["remaining_reference_cpu_s_raw"] = cs["remaining_reference_cpu_s"]
+    cs["remaining_reference_cpu_s"] *= max(factor, 1.0)
     remain = cs["remaining_reference_cpu_s"] + cs["remaining_other_cpu_s"]
     ref_done = sum(1 for sc in d.scenes
                    if all(r.get("converged") for r in atlas.reference(sc, d, led).values())
@@ -121,9 +129,14 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
     prog = progress(d, led, lammps)
     (out / "cost.json").write_text(json.dumps(prog, indent=1, default=str) + "\n")
     text = [f"# Speed–accuracy atlas ({d.name})", "",
-            f"CPU spent {prog['spent_cpu_h']:.2f} h; estimated remaining "
+            f"CPU spent {prog['spent_cpu_h']:.2f} h (CPU seconds of the documents, measured on "
+            "a shared, loaded machine); estimated remaining "
             + (f"{prog['remaining_cpu_h']:.2f} h" if prog["remaining_cpu_h"] is not None
                else "unknown (pilots missing)")
+            + (f" (the pilots' estimate × {prog['pilot_underestimate_factor']:.2f}, the median "
+               "ratio of the CPU the reference rounds took to what the pilot predicted, over "
+               f"{prog['pilot_underestimate_scenes']} finished references)"
+               if prog["pilot_underestimate_scenes"] else "")
             + f"; scenes with a converged reference {prog['scenes_with_converged_reference']} of "
               f"{prog['scenes']}; documents in the store {prog['documents']}.", "",
             "## Cheapest setting per scene (|Δ| + 2σ within the tolerance in all five observables)",
