@@ -184,8 +184,7 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
                for o, g in gap.items()}
 
     # ---- LAMMPS
-    lm = [r for r in rows if r["method"] == "lammps" and r["status"] == "ok"
-          and r["observable"] in PLANNED and math.isfinite(r["sys"]) and r["ref_converged"]]
+    lm = _usable(rows, "lammps")
     beta: dict[str, dict[float, list[float]]] = {o: {} for o in PLANNED.values()}
     la: dict[str, dict[float, list[float]]] = {o: {} for o in PLANNED.values()}
     lk: dict[float, list[float]] = {}
