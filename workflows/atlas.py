@@ -131,7 +131,7 @@ def planner_tasks(d: atlas.Design, led: atlas.Ledger) -> list[atlas.Task]:
             continue
         t = atlas.Task(a["answer"]["choice"]["method"], s,
                        f"{a['scene'].name} planner check {a['observable']} "
-                       f"tol {a['tolerance']:g}", (i,))
+                       f"tol {a['tolerance']:g}", (a["scene"].name, i))
         if t.key not in seen and a["answer"]["choice"]["cpu_s"] <= PLAN_CHECK_MAX_CPU:
             seen.add(t.key)
             tasks.append(t)

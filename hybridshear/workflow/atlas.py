@@ -14,7 +14,8 @@ figures in :mod:`hybridshear.workflow.atlas_figures`).
   production length, :func:`needed_produce`, :func:`reference_chain`); then scene by scene in
   :func:`scene_order` (cheapest remaining reference first, fitted and held-out scenes
   alternating) the cheap EDMD and DSMC settings, the reference productions and the cheap LAMMPS
-  settings; the planner's held-out recommendations; the dear LAMMPS settings last.  The loop
+  settings (and, on a held-out scene, the runs of the planner's recommendations, once its
+  reference can judge them); the dear LAMMPS settings last.  The loop
   (:func:`run_all`) runs the first task, reads the store again and repeats, so that it resumes
   wherever it was stopped (EDMD points resume from their checkpoints).
 * :func:`reference` — per scene and observable the 1/N extrapolation of the reference sizes
@@ -560,8 +561,9 @@ def next_tasks(d: Design, led: Ledger, lammps: bool = True,
                extra: Callable[[Design, Ledger], list[Task]] | None = None) -> list[Task]:
     """Every task that can run now, in the atlas's order (module docstring): theory, pilots,
     then scene by scene in :func:`scene_order` the cheap EDMD and DSMC settings, the reference
-    rounds and the cheap LAMMPS settings; then ``extra`` (the planner's held-out
-    recommendations); then the dear LAMMPS settings."""
+    rounds, the cheap LAMMPS settings and ``extra`` (tasks whose priority starts with a scene's
+    name: the planner's recommendations on that held-out scene); then the dear LAMMPS
+    settings."""
     per_scene = {sc: scene_tasks(sc, d, led) for sc in d.scenes}
     tasks: list[Task] = []
     for i, sc in enumerate(d.scenes):
@@ -580,8 +582,10 @@ def next_tasks(d: Design, led: Ledger, lammps: bool = True,
             tasks += [Task(t.method, t.scene, t.what,
                            (3, i, 2, j) if _cheap_lammps(t.scene) else (5, i, j))
                       for j, t in enumerate(st["lammps"])]
-    if extra is not None:
-        tasks += [Task(t.method, t.scene, t.what, (4,) + t.priority) for t in extra(d, led)]
+    if extra is not None:  # after the block of their scene (priority = (scene name, j))
+        at = {sc.name: i for i, sc in enumerate(order)}
+        tasks += [Task(t.method, t.scene, t.what, (3, at.get(t.priority[0], len(order)), 3)
+                       + tuple(t.priority[1:])) for t in extra(d, led)]
     return sorted(tasks, key=lambda t: t.priority)
 
 
