@@ -543,13 +543,28 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
     return out
 
 
+def _started(sc: AtlasScene, d: Design, led: Ledger) -> bool:
+    """True when a setting or a production round of ``sc`` is in the store."""
+    if any(led.get(edmd_scene(sc, s["n"], s["equilibrate"], s["produce"],
+                              _seed(sc, "edmd", s["n"], s["produce"]), 20)) for s in d.edmd):
+        return True
+    return any(led.get(s) for n in reference_sizes(sc, d)
+               for s in reference_chain(sc, n, d, led)[0][(1 if n == reference_sizes(sc, d)[0]
+                                                           else 0):])
+
+
 def scene_order(d: Design, led: Ledger) -> list[AtlasScene]:
-    """The scenes by remaining reference cost (cheapest first), fitted and held-out scenes
-    alternating while both remain (the planner's held-out check needs both)."""
+    """The scenes in the order their blocks run: the started ones first (cheapest remaining
+    reference first), then the others by remaining reference cost, fitted and held-out scenes
+    alternating while both remain (the planner's held-out check needs both).  A started scene
+    is finished before the next one begins, so that the references converge one by one."""
     key = {sc: reference_estimate(sc, d, led) for sc in d.scenes}
-    fit = sorted((sc for sc in d.scenes if sc not in d.held_out), key=key.get)
-    held = sorted((sc for sc in d.scenes if sc in d.held_out), key=key.get)
-    out = []
+    started = [sc for sc in d.scenes if _started(sc, d, led)]
+    out = sorted(started, key=key.get)  # what is started is finished first
+    fit = sorted((sc for sc in d.scenes if sc not in d.held_out and sc not in started),
+                 key=key.get)
+    held = sorted((sc for sc in d.scenes if sc in d.held_out and sc not in started),
+                  key=key.get)
     while fit or held:
         for group in (fit, held):
             if group:
