@@ -59,7 +59,8 @@ def _all_rows(d: atlas.Design, led: atlas.Ledger) -> list[dict]:
 
 
 def _checkable(d: atlas.Design, led: atlas.Ledger):
-    """(held-out scene, its reference) for the held-out scenes with a reference."""
+    """(held-out scene, its reference) for the held-out scenes with a reference (whether it is
+    extrapolated and precise enough is judged per observable and tolerance by the caller)."""
     out = []
     for sc in d.held_out:
         ref = atlas.reference(sc, d, led)
@@ -98,13 +99,14 @@ def _lammps_recommended(sc, st, d, led):
 
 def planner_answers(d: atlas.Design, led: atlas.Ledger) -> tuple[dict | None, list[dict]]:
     """(the model refitted without the held-out scenes, one answer per held-out scene,
-    planned observable and tolerance whose reference is precise enough)."""
+    planned observable and tolerance whose reference is extrapolated from ≥ 3 sizes and
+    :data:`REF_MARGIN` times more precise than the tolerance)."""
     todo = []
     for sc, ref in _checkable(d, led):
         for key, ob in atlas_fit.PLANNED.items():
             for tol in d.check_tolerances:
                 r = ref.get(key)
-                if r and r["rel_error"] * REF_MARGIN <= tol:
+                if r and r["n_sizes"] >= min(3, d.n_sizes) and r["rel_error"] * REF_MARGIN <= tol:
                     todo.append((sc, key, ob, tol, r))
     if not todo:
         return None, []
@@ -149,6 +151,12 @@ def planner_check(d: atlas.Design, store: Store, out: Path) -> list[dict]:
     led = atlas.Ledger(store)
     model, answers = planner_answers(d, led)
     rows = []
+    if model is None:  # no answer to check yet: the refit is still written
+        try:
+            model = atlas_fit.fit_from_atlas(_all_rows(d, led),
+                                             exclude=[(s.phi, s.e_n, s.e_t) for s in d.held_out])
+        except ValueError:
+            model = None
     if model is not None:
         (out / "plan_model.json").write_text(json.dumps(model, indent=1, default=str) + "\n")
     for a in answers:
