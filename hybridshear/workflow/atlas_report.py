@@ -1,0 +1,173 @@
+"""The atlas's report from whatever its store holds: tables, charts, maps, cost and progress.
+
+:func:`write_report` writes into ``OUT``: ``references.csv`` (per scene and observable the 1/N
+extrapolated EDMD reference, :func:`hybridshear.workflow.atlas.reference`), ``points.csv`` (every
+method point against it, :func:`hybridshear.workflow.atlas.point_rows`), ``charts/<scene>.png``
+(:func:`hybridshear.workflow.atlas_figures.scene_chart`), ``maps.png`` and ``maps.csv``
+(:func:`hybridshear.workflow.atlas_figures.maps`), ``cost.json`` (CPU spent, estimated remaining,
+fraction done) and ``report.md`` (the maps in words).
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from pathlib import Path
+from typing import Any
+
+from hybridshear.sweep.store import Store
+from hybridshear.workflow import atlas
+from hybridshear.workflow.atlas_figures import failure_summary, maps, scene_chart
+
+TOLERANCES = {"best_1": 0.01, "best_5": 0.05}
+#: a scene gets its chart once one of these has a point beside the reference runs
+_SIMULATIONS = {"edmd", "dsmc", "lammps"}
+
+
+def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str, Any]:
+    """Reference converged (all five observables), its largest relative error, cheapest at 1 %
+    and 5 % (judged where the reference has all five observables from ≥ 3 sizes and is
+    :data:`~hybridshear.workflow.atlas.REF_MARGIN` times more precise than the tolerance), and
+    the failures."""
+    full = bool(ref) and all(k in ref and ref[k]["n_sizes"] >= 3 for k in atlas.OBSERVABLES)
+    err = max(ref[k]["rel_error"] for k in atlas.OBSERVABLES) if full else math.inf
+    conv = full and all(ref[k]["converged"] for k in atlas.OBSERVABLES)
+    out = {"reference": conv, "reference_rel_error": err, "failures": failure_summary(rows)}
+    for key, tol in TOLERANCES.items():
+        out[key + "_judged"] = err * atlas.REF_MARGIN <= tol
+        out[key] = atlas.cheapest(rows, tol) if out[key + "_judged"] else None
+    return out
+
+
+def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]:
+    """CPU seconds spent and remaining, points done, fraction done (by CPU)."""
+    cs = atlas.cost_summary(d, led, lammps)
+    ratios = [p for p in (atlas.pilot_estimate(sc, d, led) for sc in d.scenes) if p and p[0] > 0]
+    factor = float(np.median([a / p for p, a in ratios])) if ratios else 1.0
+    cs["pilot_underestimate_factor"] = factor
+    cs["pilot_underestimate_scenes"] = len(ratios)
+    cs["remaining_reference_cpu_s_raw"] = cs["remaining_reference_cpu_s"]
+    cs["remaining_reference_cpu_s"] *= max(factor, 1.0)
+    remain = cs["remaining_reference_cpu_s"] + cs["remaining_other_cpu_s"]
+    ref_done = sum(1 for sc in d.scenes
+                   if all(r.get("converged") for r in atlas.reference(sc, d, led).values())
+                   and atlas.reference(sc, d, led))
+    cs.update(remaining_cpu_s=remain,
+              fraction_done_by_points=(cs["points_done"] / (cs["points_done"]
+                                                            + cs["points_still_planned"])
+                                       if cs["points_done"] + cs["points_still_planned"] else None), spent_cpu_h=cs["spent_cpu_s"] / 3600.0,
+              remaining_cpu_h=remain / 3600.0 if math.isfinite(remain) else None,
+              fraction_done_by_cpu=(cs["spent_cpu_s"] / (cs["spent_cpu_s"] + remain)
+                                    if math.isfinite(remain) and cs["spent_cpu_s"] + remain > 0
+                                    else None),
+              scenes=len(d.scenes), scenes_with_converged_reference=ref_done)
+    return cs
+
+
+def _words(d: atlas.Design, summ: dict[str, dict]) -> list[str]:
+    lines = []
+    for sc in d.scenes:
+        s = summ.get(sc.name, {})
+        if not (s.get("best_1_judged") or s.get("best_5_judged")):
+            continue
+        parts = [] if s.get("reference") else [
+            f"(reference ±{100 * s['reference_rel_error']:.2g} %, above the 0.2 % target)"]
+        for key, tol in TOLERANCES.items():
+            b = s.get(key)
+            if not s.get(key + "_judged"):
+                parts.append(f"{100 * tol:g} %: reference not precise enough")
+                continue
+            parts.append(f"{100 * tol:g} %: " + (f"{b['setting']} ({b['cpu_s']:.3g} CPU s, bound "
+                                                 f"{100 * b['bound']:.2g} %)" if b else "none"))
+        lines.append(f"- {sc.label()}: " + "; ".join(parts))
+    return lines
+
+
+def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) -> dict[str, Any]:
+    """Write the report files (module docstring) into ``out``; returns the progress dict."""
+    out = Path(out)
+    led = atlas.Ledger(store)
+    bias = atlas._load_dsmc_bias()
+    ref_rows: list[dict] = []
+    pt_rows: list[dict] = []
+    summ: dict[str, dict] = {}
+    for sc in d.scenes:
+        ref = atlas.reference(sc, d, led)
+        for k, f in ref.items():
+            r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "observable": k}
+            for c in atlas.REFERENCE_COLUMNS[4:]:
+                v = f.get(c)
+                r[c] = (" ".join(f"{x:.7g}" if isinstance(x, float) else str(x) for x in v)
+                        if isinstance(v, (list, tuple)) else v)
+            ref_rows.append(r)
+        rows = atlas.point_rows(sc, d, led, ref, bias)
+        pt_rows += rows
+        summ[sc.name] = scene_summary(sc, rows, ref)
+        if any(not r["reference_run"] and r["method"] in _SIMULATIONS for r in rows):
+            scene_chart(sc, rows, ref, out / "charts" / f"{sc.name}.png")
+    atlas.write_csv(ref_rows, out / "references.csv", atlas.REFERENCE_COLUMNS)
+    atlas.write_csv(pt_rows, out / "points.csv", atlas.POINT_COLUMNS)
+    maps(list(d.scenes), summ, out / "maps.png")
+    map_rows = []
+    for sc in d.scenes:
+        s = summ[sc.name]
+        r = {"phi": sc.phi, "e_n": sc.e_n, "e_t": sc.e_t, "reference_converged": s["reference"],
+             "reference_rel_error": s["reference_rel_error"]}
+        for key in TOLERANCES:
+            b = s.get(key)
+            r[key + "_setting"] = b["setting"] if b else ""
+            r[key + "_cpu_s"] = b["cpu_s"] if b else math.nan
+            r[key + "_bound"] = b["bound"] if b else math.nan
+        for m, (n, nf, nw, why) in s["failures"].items():
+            r[f"{m}_run"], r[f"{m}_failed"], r[f"{m}_warning"], r[f"{m}_check"] = n, nf, nw, why
+        map_rows.append(r)
+    cols: list[str] = []
+    for r in map_rows:
+        cols += [k for k in r if k not in cols]
+    atlas.write_csv(map_rows, out / "maps.csv", cols)
+    prog = progress(d, led, lammps)
+    (out / "cost.json").write_text(json.dumps(prog, indent=1, default=str) + "\n")
+    text = [f"# Speed–accuracy atlas ({d.name})", "",
+            f"CPU spent {prog['spent_cpu_h']:.2f} h (CPU seconds of the documents, measured on "
+            "a shared, loaded machine); estimated remaining "
+            + (f"{prog['remaining_cpu_h']:.2f} h" if prog["remaining_cpu_h"] is not None
+               else "unknown (pilots missing)")
+            + (f" (the pilots' estimate × {prog['pilot_underestimate_factor']:.2f}, the median "
+               "ratio of the CPU the reference rounds took to what the pilot predicted, over "
+               f"{prog['pilot_underestimate_scenes']} finished references)"
+               if prog["pilot_underestimate_scenes"] else "")
+            + f"; scenes with a converged reference {prog['scenes_with_converged_reference']} of "
+              f"{prog['scenes']}; documents in the store {prog['documents']}.", "",
+            "## Cheapest setting per scene (|Δ| + 2σ within the tolerance in all five observables)",
+            ""] + (_words(d, summ) or ["(no scene has a converged reference yet)"])
+    text += ["", "## Cost and order", "",
+             "Remaining reference CPU per scene, from each scene's pilot (its per-block variance "
+             "and its cost per particle collision), in the order the run takes them "
+             "(cheapest first, fitted and held-out scenes alternating):", "",
+             "| scene | reference CPU s still needed | settings CPU s still needed |",
+             "|---|---|---|"]
+    names = [sc.name for sc in atlas.scene_order(d, led)]
+    est = {x["scene"]: x for x in prog["scene_order"]}
+    text += [f"| {n} | {est[n]['reference_cpu_s']:.0f} | {est[n]['settings_cpu_s']:.0f} |"
+             for n in names]
+    text += ["", "## Files", "",
+             "- `references.csv`: per scene and observable the EDMD reference extrapolated in 1/N "
+             "(value, error, rel_error, n_sizes, the sizes, their run lengths and values, slope, "
+             "χ², converged = rel_error ≤ target with ≥ 3 sizes, failed checks of its runs).",
+             "- `points.csv`: every run against its scene's reference: `sys` = value/ref − 1 (the "
+             "systematic part), `stat` = own standard error / ref (the statistical part), `z` = "
+             "(value − ref)/combined standard error, `bound` = |sys| + 2 stat, CPU s, status and "
+             "failed checks; DSMC rows carry the time-step bias of dsmc_bias/bias.json where it "
+             "was measured (`dsmc_dt_bias`).",
+             "- `charts/<scene>.png`: error against CPU per observable with the Pareto front; "
+             "every setting named in the table beside the panels.",
+             "- `maps.png`, `maps.csv`: cheapest setting reaching 1 % and 5 % per (φ, e_n), and "
+             "the failure map per method.",
+             "- `cost.json`: CPU spent and remaining, points done and still planned.",
+             "- `plan_model.json`, `planner_check.csv`: the planner refitted without the "
+             "held-out scenes, and its answers on them run and compared with the references.",
+             "", "Resume: `nice -n 10 python workflows/atlas.py` (the store is "
+             "`workflows/results/atlas/store`; a stopped run continues where it was)."]
+    (out / "report.md").write_text("\n".join(text) + "\n")
+    return prog
