@@ -23,15 +23,19 @@ One time step δt is
 The number of candidates per step is ½ N n σ² χ 4π w_max δt (the σ̂ integral runs over the whole
 sphere), the collision frequency is then that of the Enskog operator σ² χ n ∫dV1 ∫dσ̂ Θ(σ̂·g)(σ̂·g) f.
 Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
-T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).  Candidates are drawn with
-xoshiro256+ in batches whose velocities are touched first, so that their cache misses overlap.
+T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
+
+Speed: the particles are re-sorted every step into random groups of ~4096 (a counting sort fused
+with the streaming pass) and the candidates of a step are drawn within the groups, so that the
+collision pass works in cache; chunks and groups run in parallel over Numba threads, with random
+streams per chunk/group, so that results do not depend on the number of threads.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 DRIVE_NONE = 0
 DRIVE_ANTIDRAG = 1
@@ -57,7 +61,6 @@ ACC_SIZE = 24
 STATE_SIZE = 9
 
 SQRT_PI = math.sqrt(math.pi)
-BATCH = 32
 U11 = np.uint64(11)
 U17 = np.uint64(17)
 U32 = np.uint64(32)
@@ -155,14 +158,65 @@ def sample_f0(temperature, c, fmax):
             return vx, vy, vz
 
 
-@njit(cache=True)
-def run_steps(v, n_steps, state, prm, acc, rng):
+#: particles per collision group (the pairs of a step are drawn within groups of about this size,
+#: 96 kB of velocities: they stay in the core's cache)
+GROUP = 4096
+#: particles per chunk of the streaming/sorting pass (the unit of parallel work there)
+CHUNK = 16384
+#: columns of the per-chunk sums of the streaming pass
+_CS = 10
+#: columns of the per-group sums of the collision pass
+_GS = 11
+
+
+@njit(cache=True, inline="always")
+def _splitmix(x):
+    """splitmix64 (Steele, Lea & Flood 2014): (output, next x)."""
+    x = x + np.uint64(0x9E3779B97F4A7C15)
+    z = x
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31)), x
+
+
+@njit(cache=True, inline="always")
+def _stream(seed, k, salt):
+    """Independent xoshiro256+ state number k of a step (salt tells the passes apart)."""
+    x = seed ^ (np.uint64(k) * np.uint64(0xD1B54A32D192ED03) + np.uint64(salt))
+    s0, x = _splitmix(x)
+    s1, x = _splitmix(x)
+    s2, x = _splitmix(x)
+    s3, x = _splitmix(x)
+    return s0, s1, s2, s3
+
+
+def workspace(n: int) -> tuple:
+    """Scratch arrays of :func:`run_steps` for ``n`` particles: the second velocity buffer, the
+    group keys, the chunk × group counts, the group starts and the partial sums."""
+    g = max(1, n // GROUP)
+    c = max(1, -(-n // CHUNK))
+    return (np.empty((n, 3)), np.empty(n, np.int32), np.zeros((c, g), np.int64),
+            np.zeros(g + 1, np.int64), np.zeros((c, _CS)), np.zeros((g, _GS)))
+
+
+@njit(cache=True, parallel=True)
+def run_steps(v, n_steps, state, prm, acc, rng, work):
     """Advance the DSMC by ``n_steps`` time steps, adding step averages into ``acc``.
+
+    Each step re-sorts the particles into random groups of about :data:`GROUP` (a counting sort
+    fused with the streaming pass) and draws the NTC candidate pairs within each group, with the
+    per-particle candidate rate of the whole system: the Enskog operator of a homogeneous state
+    does not care which particles are paired, only how often, and the regrouping every step keeps
+    them uncorrelated (a pair meets again within a step with probability ~ ν δt/GROUP ≈ 3e-5).  The
+    groups then live in cache, and chunks and groups run in parallel (``prange``).  Every random
+    stream is derived from the master state, the step and the chunk or group number, and partial
+    sums are combined in a fixed order, so the result does not depend on the number of threads.
 
     Parameters
     ----------
     v : ndarray, shape (N, 3)
-        Peculiar velocities, modified in place.  Their total momentum must be zero.
+        Peculiar velocities, modified in place (their order is permuted).  Their total momentum
+        must be zero.
     n_steps : int
     state : ndarray, shape (STATE_SIZE,)
         Scalars carried between calls: [a, w_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
@@ -175,19 +229,21 @@ def run_steps(v, n_steps, state, prm, acc, rng):
     acc : ndarray, shape (ACC_SIZE,)
         Accumulator, see the ``ACC_*`` offsets.
     rng : ndarray of uint64, shape (4,)
-        xoshiro256+ state of the collision sampling (the BGK redraws use Numba's generator).
+        xoshiro256+ master state (the BGK redraws use Numba's generator).
+    work : tuple
+        Scratch arrays from :func:`workspace`.
+
+    Returns the kinetic energy (non-finite if the state broke).
     """
     nn = v.shape[0]
-    u_n = np.uint64(nn)
-    u_n1 = np.uint64(nn - 1)
+    w_buf, keys, cnt, gstart, csum, gsum = work
+    n_chunks = cnt.shape[0]
+    n_groups = cnt.shape[1]
+    u_g = np.uint64(n_groups)
     s0 = rng[0]
     s1 = rng[1]
     s2 = rng[2]
     s3 = rng[3]
-    bi = np.empty(BATCH, np.int64)
-    bj = np.empty(BATCH, np.int64)
-    bk = np.empty((BATCH, 4))
-    touch = 0.0
     n = prm[0]
     chi = prm[1]
     alpha = prm[2]
@@ -207,11 +263,84 @@ def run_steps(v, n_steps, state, prm, acc, rng):
     t_cur = state[8]
     bcoef = 0.5 * (1.0 + alpha)
     lcoef = 0.25 * (1.0 - alpha * alpha)
+    src = v
+    dst = w_buf
+    k_now = 0.0
     for _step in range(n_steps):
+        seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
         dt = dt_mft / nu_m
         h = 0.5 * a * dt
-        # --- pending drive correction, streaming in two halves, kinetic sampling between -------
+        # --- random group of every particle, counted per chunk ----------------------------------
+        for c in prange(n_chunks):
+            for g in range(n_groups):
+                cnt[c, g] = 0
+            if n_groups > 1:
+                r0, r1, r2, r3 = _stream(seed, c, 1)
+                for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+                    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+                    kg = np.int32(((r >> U32) * u_g) >> U32)
+                    keys[p] = kg
+                    cnt[c, kg] += 1
+            else:
+                for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+                    keys[p] = 0
+                cnt[c, 0] = min(nn, (c + 1) * CHUNK) - c * CHUNK
+        # destination offsets: group-major, chunks in order (a stable counting sort)
+        o = 0
+        for g in range(n_groups):
+            gstart[g] = o
+            for c in range(n_chunks):
+                k = cnt[c, g]
+                cnt[c, g] = o
+                o += k
+        gstart[n_groups] = o
+        # --- pending drive correction, streaming in two halves, kinetic sampling between, and the
+        # scatter into the groups ----------------------------------------------------------------
+        for c in prange(n_chunks):
+            sxx = 0.0
+            syy = 0.0
+            szz = 0.0
+            sxy = 0.0
+            sxz = 0.0
+            syz = 0.0
+            s4 = 0.0
+            mx = 0.0
+            my = 0.0
+            mz = 0.0
+            for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+                vy = scale * (src[p, 1] - shy)
+                vz = scale * (src[p, 2] - shz)
+                vx = scale * (src[p, 0] - shx) - h * vy
+                sxx += vx * vx
+                syy += vy * vy
+                szz += vz * vz
+                sxy += vx * vy
+                sxz += vx * vz
+                syz += vy * vz
+                q = vx * vx + vy * vy + vz * vz
+                s4 += q * q
+                vx -= h * vy
+                mx += vx
+                my += vy
+                mz += vz
+                kg = keys[p]
+                d = cnt[c, kg]
+                cnt[c, kg] = d + 1
+                dst[d, 0] = vx
+                dst[d, 1] = vy
+                dst[d, 2] = vz
+            csum[c, 0] = sxx
+            csum[c, 1] = syy
+            csum[c, 2] = szz
+            csum[c, 3] = sxy
+            csum[c, 4] = sxz
+            csum[c, 5] = syz
+            csum[c, 6] = s4
+            csum[c, 7] = mx
+            csum[c, 8] = my
+            csum[c, 9] = mz
+        src, dst = dst, src
         sxx = 0.0
         syy = 0.0
         szz = 0.0
@@ -222,25 +351,17 @@ def run_steps(v, n_steps, state, prm, acc, rng):
         mx = 0.0
         my = 0.0
         mz = 0.0
-        for p in range(nn):
-            vy = scale * (v[p, 1] - shy)
-            vz = scale * (v[p, 2] - shz)
-            vx = scale * (v[p, 0] - shx) - h * vy
-            sxx += vx * vx
-            syy += vy * vy
-            szz += vz * vz
-            sxy += vx * vy
-            sxz += vx * vz
-            syz += vy * vz
-            q = vx * vx + vy * vy + vz * vz
-            s4 += q * q
-            vx -= h * vy
-            mx += vx
-            my += vy
-            mz += vz
-            v[p, 0] = vx
-            v[p, 1] = vy
-            v[p, 2] = vz
+        for c in range(n_chunks):
+            sxx += csum[c, 0]
+            syy += csum[c, 1]
+            szz += csum[c, 2]
+            sxy += csum[c, 3]
+            sxz += csum[c, 4]
+            syz += csum[c, 5]
+            s4 += csum[c, 6]
+            mx += csum[c, 7]
+            my += csum[c, 8]
+            mz += csum[c, 9]
         tt = (sxx + syy + szz) / (3.0 * nn)
         nt = nn * tt
         # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
@@ -255,77 +376,73 @@ def run_steps(v, n_steps, state, prm, acc, rng):
         acc[ACC_LAMBDA] += a / (2.0 * math.pi * n * chi * math.sqrt(tt))
         if a != 0.0:
             acc[ACC_THETA] += tt / (a * a)
-        # --- collisions (NTC) -------------------------------------------------------------------
+        # --- collisions (NTC), the step's m candidates shared among the groups by size ------------
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
         m = int(mreal)
         rem = mreal - m
-        cxx = 0.0
-        cyy = 0.0
-        czz = 0.0
-        cxy = 0.0
-        cxz = 0.0
-        cyz = 0.0
-        eloss = 0.0
-        dk = 0.0
-        ncoll = 0
-        n_done = 0
-        while n_done < m:
-            nbatch = min(BATCH, m - n_done)
-            n_done += nbatch
-            # stage 1: draw the candidates and touch their velocities (a software prefetch, so
-            # that the cache misses of a batch overlap instead of following one another)
-            for c in range(nbatch):
-                r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
+        for g in prange(n_groups):
+            base = gstart[g]
+            size = gstart[g + 1] - base
+            mg = (m * gstart[g + 1]) // nn - (m * base) // nn
+            r0, r1, r2, r3 = _stream(seed, g, 2)
+            u_n = np.uint64(size)
+            u_n1 = np.uint64(max(size - 1, 1))
+            wg = wmax
+            cxx = 0.0
+            cyy = 0.0
+            czz = 0.0
+            cxy = 0.0
+            cxz = 0.0
+            cyz = 0.0
+            eloss = 0.0
+            dk = 0.0
+            ncoll = 0
+            over = 0
+            if size < 2:
+                mg = 0
+            for _c in range(mg):
+                r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
                 i = np.int64(((r >> U32) * u_n) >> U32)
                 j = np.int64(((r & MASK32) * u_n1) >> U32)
                 if j >= i:
                     j += 1
+                i += base
+                j += base
                 # uniform unit vector σ̂ (Marsaglia 1972)
                 while True:
-                    r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
+                    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
                     u1 = 2.0 * float(r >> U32) * INV32 - 1.0
                     u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
                     ss = u1 * u1 + u2 * u2
                     if ss < 1.0:
                         break
                 rr = 2.0 * math.sqrt(1.0 - ss)
-                r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
-                bi[c] = i
-                bj[c] = j
-                bk[c, 0] = u1 * rr
-                bk[c, 1] = u2 * rr
-                bk[c, 2] = 1.0 - 2.0 * ss
-                bk[c, 3] = float(r >> U11) * INV53
-                touch += v[i, 0] + v[j, 0] + v[i, 2] + v[j, 2]
-            # stage 2: acceptance and collision, always from the current velocities
-            for c in range(nbatch):
-                i = bi[c]
-                j = bj[c]
-                kx = bk[c, 0]
-                ky = bk[c, 1]
-                kz = bk[c, 2]
-                dvx = v[i, 0] - v[j, 0]
-                dvy = v[i, 1] - v[j, 1]
-                dvz = v[i, 2] - v[j, 2]
+                kx = u1 * rr
+                ky = u2 * rr
+                kz = 1.0 - 2.0 * ss
+                dvx = src[i, 0] - src[j, 0]
+                dvy = src[i, 1] - src[j, 1]
+                dvz = src[i, 2] - src[j, 2]
                 # g = V_i − V_j − σ a σ̂_y x̂
                 x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
                 if x <= 0.0:
                     continue
-                if x > wmax:
-                    wmax = x
-                    acc[ACC_OVERMAX] += 1.0
-                elif bk[c, 3] * wmax > x:
+                r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+                if x > wg:
+                    wg = x
+                    over += 1
+                elif float(r >> U11) * INV53 * wg > x:
                     continue
                 b = bcoef * x
                 jx = b * kx
                 jy = b * ky
                 jz = b * kz
-                v[i, 0] -= jx
-                v[i, 1] -= jy
-                v[i, 2] -= jz
-                v[j, 0] += jx
-                v[j, 1] += jy
-                v[j, 2] += jz
+                src[i, 0] -= jx
+                src[i, 1] -= jy
+                src[i, 2] -= jz
+                src[j, 0] += jx
+                src[j, 1] += jy
+                src[j, 2] += jz
                 # ΔK = −b σ̂·(V_i − V_j) + b²
                 dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
                 cxx += kx * jx
@@ -336,6 +453,38 @@ def run_steps(v, n_steps, state, prm, acc, rng):
                 cyz += ky * jz
                 eloss += lcoef * x * x
                 ncoll += 1
+            gsum[g, 0] = cxx
+            gsum[g, 1] = cyy
+            gsum[g, 2] = czz
+            gsum[g, 3] = cxy
+            gsum[g, 4] = cxz
+            gsum[g, 5] = cyz
+            gsum[g, 6] = eloss
+            gsum[g, 7] = dk
+            gsum[g, 8] = ncoll
+            gsum[g, 9] = over
+            gsum[g, 10] = wg
+        cxx = 0.0
+        cyy = 0.0
+        czz = 0.0
+        cxy = 0.0
+        cxz = 0.0
+        cyz = 0.0
+        eloss = 0.0
+        dk = 0.0
+        ncoll = 0.0
+        for g in range(n_groups):
+            cxx += gsum[g, 0]
+            cyy += gsum[g, 1]
+            czz += gsum[g, 2]
+            cxy += gsum[g, 3]
+            cxz += gsum[g, 4]
+            cyz += gsum[g, 5]
+            eloss += gsum[g, 6]
+            dk += gsum[g, 7]
+            ncoll += gsum[g, 8]
+            acc[ACC_OVERMAX] += gsum[g, 9]
+            wmax = max(wmax, gsum[g, 10])
         k_before = k_now
         k_now += dk
         # The collisional sums run over a step in which T changes by O(ζδt) (cooling, then the
@@ -397,14 +546,14 @@ def run_steps(v, n_steps, state, prm, acc, rng):
                 wx /= sc
                 wy /= sc
                 wz /= sc
-                px += wx - v[p, 0]
-                py += wy - v[p, 1]
-                pz += wz - v[p, 2]
+                px += wx - src[p, 0]
+                py += wy - src[p, 1]
+                pz += wz - src[p, 2]
                 k_now += 0.5 * (wx * wx + wy * wy + wz * wz
-                                - v[p, 0] ** 2 - v[p, 1] ** 2 - v[p, 2] ** 2)
-                v[p, 0] = wx
-                v[p, 1] = wy
-                v[p, 2] = wz
+                                - src[p, 0] ** 2 - src[p, 1] ** 2 - src[p, 2] ** 2)
+                src[p, 0] = wx
+                src[p, 1] = wy
+                src[p, 2] = wz
             acc[ACC_BGK] += nb
             # the BGK term conserves momentum and energy on average; enforce both exactly
             k_now += 0.5 * nn * (shx * shx + shy * shy + shz * shz)
@@ -421,6 +570,11 @@ def run_steps(v, n_steps, state, prm, acc, rng):
             wmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
+    if n_steps % 2 == 1:  # the current velocities are in the scratch buffer
+        for p in prange(nn):
+            v[p, 0] = src[p, 0]
+            v[p, 1] = src[p, 1]
+            v[p, 2] = src[p, 2]
     state[0] = a
     state[1] = wmax
     state[2] = rem
@@ -434,8 +588,7 @@ def run_steps(v, n_steps, state, prm, acc, rng):
     rng[1] = s1
     rng[2] = s2
     rng[3] = s3
-    # keeps the prefetch loads alive; a velocity sum is never NaN unless the state is broken
-    return touch
+    return k_now
 
 
 @njit(cache=True)

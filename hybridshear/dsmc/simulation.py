@@ -75,6 +75,7 @@ class DSMCReplica:
         self._rng = K.rng_state(x_seed)
         self._v = np.empty((s.n_particles, 3))
         K.maxwellian(self._v, 1.0)
+        self._work = K.workspace(s.n_particles)
         # initial λ/l0 fixes the shear rate in units where T(0) = 1
         a0 = s.lambda_start * 2.0 * math.pi * self.n * self.chi if s.shear_rate > 0 else 0.0
         self._state = np.zeros(K.STATE_SIZE)
@@ -143,9 +144,10 @@ class DSMCReplica:
         acc = self._acc
         acc[:] = 0.0
         t0 = time.perf_counter()
-        touch = K.run_steps(self._v, int(n_steps), self._state, self._prm, acc, self._rng)
+        kin = K.run_steps(self._v, int(n_steps), self._state, self._prm, acc, self._rng,
+                          self._work)
         self.wall_s += time.perf_counter() - t0
-        if not math.isfinite(touch):
+        if not math.isfinite(kin):
             raise FloatingPointError("DSMC velocities became non-finite")
         ns = acc[K.ACC_STEPS]
         pk = acc[K.ACC_PK:K.ACC_PK + 6] / ns
