@@ -257,3 +257,22 @@ def test_thresholds_from_dsmc_vs_theory(drive):
             assert r0 is None or r0 > 0.3
         else:
             assert r0 is not None and abs(r0 - th[part]) < 0.02
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    # random streams per chunk/group and partial sums combined in a fixed order: the same seed
+    # gives bit-identical velocities and accumulators on one and on two threads (N spans several
+    # groups and chunks of the kernel)
+    import numba
+    n = 5 * K.GROUP
+    assert n > 2 * K.CHUNK
+    out = []
+    for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+        numba.set_num_threads(threads)
+        r = _replica(n_particles=n, shear_rate=1.0, lambda_start=0.3, lambda_window=0.2,
+                     lambda_end=0.1, drive="bgk")
+        rows = [r.advance(3) for _ in range(2)]
+        out.append((r.velocities, np.array(rows)))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert np.array_equal(out[0][0], out[1][0])
+    assert np.array_equal(out[0][1], out[1][1])

@@ -25,7 +25,7 @@ sphere), the collision frequency is then that of the Enskog operator σ² χ n �
 Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
 T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
 
-Speed: the particles are re-sorted every step into random groups of ~4096 (a counting sort fused
+Speed: the particles are re-sorted every step into random groups of ~8192 (a counting sort fused
 with the streaming pass) and the candidates of a step are drawn within the groups, so that the
 collision pass works in cache; chunks and groups run in parallel over Numba threads, with random
 streams per chunk/group, so that results do not depend on the number of threads.
@@ -159,8 +159,8 @@ def sample_f0(temperature, c, fmax):
 
 
 #: particles per collision group (the pairs of a step are drawn within groups of about this size,
-#: 96 kB of velocities: they stay in the core's cache)
-GROUP = 4096
+#: 192 kB of velocities: they stay in the core's L2 cache)
+GROUP = 8192
 #: particles per chunk of the streaming/sorting pass (the unit of parallel work there)
 CHUNK = 16384
 #: columns of the per-chunk sums of the streaming pass
@@ -190,6 +190,159 @@ def _stream(seed, k, salt):
     return s0, s1, s2, s3
 
 
+@njit(cache=True, inline="always")
+def _chunk_keys(c, nn, seed, u_g, keys, cnt):
+    """Random group of each particle of chunk c, and the chunk's count per group."""
+    for g in range(cnt.shape[1]):
+        cnt[c, g] = 0
+    r0, r1, r2, r3 = _stream(seed, c, 1)
+    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        kg = np.int32(((r >> U32) * u_g) >> U32)
+        keys[p] = kg
+        cnt[c, kg] += 1
+
+
+@njit(cache=True, inline="always")
+def _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, sort):
+    """Drive correction and the two half-streams of chunk c, its kinetic sums into csum[c] and
+    the velocities into ``out`` at the counting-sort offsets (``sort``) or in place."""
+    sxx = 0.0
+    syy = 0.0
+    szz = 0.0
+    sxy = 0.0
+    sxz = 0.0
+    syz = 0.0
+    s4 = 0.0
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+        vy = scale * (src[p, 1] - shy)
+        vz = scale * (src[p, 2] - shz)
+        vx = scale * (src[p, 0] - shx) - h * vy
+        sxx += vx * vx
+        syy += vy * vy
+        szz += vz * vz
+        sxy += vx * vy
+        sxz += vx * vz
+        syz += vy * vz
+        q = vx * vx + vy * vy + vz * vz
+        s4 += q * q
+        vx -= h * vy
+        mx += vx
+        my += vy
+        mz += vz
+        if sort:
+            kg = keys[p]
+            d = cnt[c, kg]
+            cnt[c, kg] = d + 1
+        else:
+            d = p
+        out[d, 0] = vx
+        out[d, 1] = vy
+        out[d, 2] = vz
+    csum[c, 0] = sxx
+    csum[c, 1] = syy
+    csum[c, 2] = szz
+    csum[c, 3] = sxy
+    csum[c, 4] = sxz
+    csum[c, 5] = syz
+    csum[c, 6] = s4
+    csum[c, 7] = mx
+    csum[c, 8] = my
+    csum[c, 9] = mz
+
+
+@njit(cache=True, inline="always")
+def _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef):
+    """The NTC candidates of group g (its share of the step's m by size) and their collisions;
+    the sums into gsum[g]."""
+    base = gstart[g]
+    size = gstart[g + 1] - base
+    mg = (m * gstart[g + 1]) // nn - (m * base) // nn
+    r0, r1, r2, r3 = _stream(seed, g, 2)
+    u_n = np.uint64(size)
+    u_n1 = np.uint64(max(size - 1, 1))
+    wg = wmax
+    cxx = 0.0
+    cyy = 0.0
+    czz = 0.0
+    cxy = 0.0
+    cxz = 0.0
+    cyz = 0.0
+    eloss = 0.0
+    dk = 0.0
+    ncoll = 0
+    over = 0
+    if size < 2:
+        mg = 0
+    for _c in range(mg):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        i = np.int64(((r >> U32) * u_n) >> U32)
+        j = np.int64(((r & MASK32) * u_n1) >> U32)
+        if j >= i:
+            j += 1
+        i += base
+        j += base
+        # uniform unit vector σ̂ (Marsaglia 1972)
+        while True:
+            r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+            u1 = 2.0 * float(r >> U32) * INV32 - 1.0
+            u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
+            ss = u1 * u1 + u2 * u2
+            if ss < 1.0:
+                break
+        rr = 2.0 * math.sqrt(1.0 - ss)
+        kx = u1 * rr
+        ky = u2 * rr
+        kz = 1.0 - 2.0 * ss
+        dvx = src[i, 0] - src[j, 0]
+        dvy = src[i, 1] - src[j, 1]
+        dvz = src[i, 2] - src[j, 2]
+        # g = V_i − V_j − σ a σ̂_y x̂
+        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
+        if x <= 0.0:
+            continue
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        if x > wg:
+            wg = x
+            over += 1
+        elif float(r >> U11) * INV53 * wg > x:
+            continue
+        b = bcoef * x
+        jx = b * kx
+        jy = b * ky
+        jz = b * kz
+        src[i, 0] -= jx
+        src[i, 1] -= jy
+        src[i, 2] -= jz
+        src[j, 0] += jx
+        src[j, 1] += jy
+        src[j, 2] += jz
+        # ΔK = −b σ̂·(V_i − V_j) + b²
+        dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
+        cxx += kx * jx
+        cyy += ky * jy
+        czz += kz * jz
+        cxy += kx * jy
+        cxz += kx * jz
+        cyz += ky * jz
+        eloss += lcoef * x * x
+        ncoll += 1
+    gsum[g, 0] = cxx
+    gsum[g, 1] = cyy
+    gsum[g, 2] = czz
+    gsum[g, 3] = cxy
+    gsum[g, 4] = cxz
+    gsum[g, 5] = cyz
+    gsum[g, 6] = eloss
+    gsum[g, 7] = dk
+    gsum[g, 8] = ncoll
+    gsum[g, 9] = over
+    gsum[g, 10] = wg
+
+
 def workspace(n: int) -> tuple:
     """Scratch arrays of :func:`run_steps` for ``n`` particles: the second velocity buffer, the
     group keys, the chunk × group counts, the group starts and the partial sums."""
@@ -207,7 +360,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     fused with the streaming pass) and draws the NTC candidate pairs within each group, with the
     per-particle candidate rate of the whole system: the Enskog operator of a homogeneous state
     does not care which particles are paired, only how often, and the regrouping every step keeps
-    them uncorrelated (a pair meets again within a step with probability ~ ν δt/GROUP ≈ 3e-5).  The
+    them uncorrelated (a pair meets again within a step with probability ~ ν δt/GROUP ≈ 1e-5).  The
     groups then live in cache, and chunks and groups run in parallel (``prange``).  Every random
     stream is derived from the master state, the step and the chunk or group number, and partial
     sums are combined in a fixed order, so the result does not depend on the number of threads.
@@ -265,82 +418,47 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     lcoef = 0.25 * (1.0 - alpha * alpha)
     src = v
     dst = w_buf
+    in_scratch = False
     k_now = 0.0
     for _step in range(n_steps):
         seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
         dt = dt_mft / nu_m
         h = 0.5 * a * dt
-        # --- random group of every particle, counted per chunk ----------------------------------
-        for c in prange(n_chunks):
-            for g in range(n_groups):
-                cnt[c, g] = 0
-            if n_groups > 1:
-                r0, r1, r2, r3 = _stream(seed, c, 1)
-                for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
-                    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-                    kg = np.int32(((r >> U32) * u_g) >> U32)
-                    keys[p] = kg
-                    cnt[c, kg] += 1
+        # --- random group of every particle, counted per chunk, and the destination offsets of
+        # the counting sort (group-major, chunks in order: stable) -------------------------------
+        if n_groups > 1:
+            if n_chunks > 1:
+                for c in prange(n_chunks):
+                    _chunk_keys(c, nn, seed, u_g, keys, cnt)
             else:
-                for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
-                    keys[p] = 0
-                cnt[c, 0] = min(nn, (c + 1) * CHUNK) - c * CHUNK
-        # destination offsets: group-major, chunks in order (a stable counting sort)
-        o = 0
-        for g in range(n_groups):
-            gstart[g] = o
+                _chunk_keys(0, nn, seed, u_g, keys, cnt)
+            o = 0
+            for g in range(n_groups):
+                gstart[g] = o
+                for c in range(n_chunks):
+                    k = cnt[c, g]
+                    cnt[c, g] = o
+                    o += k
+            gstart[n_groups] = o
+            out = dst
+        else:  # one group: no sorting, stream in place
             for c in range(n_chunks):
-                k = cnt[c, g]
-                cnt[c, g] = o
-                o += k
-        gstart[n_groups] = o
+                cnt[c, 0] = c * CHUNK
+            gstart[0] = 0
+            gstart[1] = nn
+            out = src
         # --- pending drive correction, streaming in two halves, kinetic sampling between, and the
         # scatter into the groups ----------------------------------------------------------------
-        for c in prange(n_chunks):
-            sxx = 0.0
-            syy = 0.0
-            szz = 0.0
-            sxy = 0.0
-            sxz = 0.0
-            syz = 0.0
-            s4 = 0.0
-            mx = 0.0
-            my = 0.0
-            mz = 0.0
-            for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
-                vy = scale * (src[p, 1] - shy)
-                vz = scale * (src[p, 2] - shz)
-                vx = scale * (src[p, 0] - shx) - h * vy
-                sxx += vx * vx
-                syy += vy * vy
-                szz += vz * vz
-                sxy += vx * vy
-                sxz += vx * vz
-                syz += vy * vz
-                q = vx * vx + vy * vy + vz * vz
-                s4 += q * q
-                vx -= h * vy
-                mx += vx
-                my += vy
-                mz += vz
-                kg = keys[p]
-                d = cnt[c, kg]
-                cnt[c, kg] = d + 1
-                dst[d, 0] = vx
-                dst[d, 1] = vy
-                dst[d, 2] = vz
-            csum[c, 0] = sxx
-            csum[c, 1] = syy
-            csum[c, 2] = szz
-            csum[c, 3] = sxy
-            csum[c, 4] = sxz
-            csum[c, 5] = syz
-            csum[c, 6] = s4
-            csum[c, 7] = mx
-            csum[c, 8] = my
-            csum[c, 9] = mz
-        src, dst = dst, src
+        if n_chunks > 1:
+            for c in prange(n_chunks):
+                _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h,
+                              n_groups > 1)
+        else:
+            _chunk_stream(0, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, n_groups > 1)
+        if n_groups > 1:
+            src, dst = dst, src
+            in_scratch = not in_scratch
         sxx = 0.0
         syy = 0.0
         szz = 0.0
@@ -380,90 +498,11 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
         m = int(mreal)
         rem = mreal - m
-        for g in prange(n_groups):
-            base = gstart[g]
-            size = gstart[g + 1] - base
-            mg = (m * gstart[g + 1]) // nn - (m * base) // nn
-            r0, r1, r2, r3 = _stream(seed, g, 2)
-            u_n = np.uint64(size)
-            u_n1 = np.uint64(max(size - 1, 1))
-            wg = wmax
-            cxx = 0.0
-            cyy = 0.0
-            czz = 0.0
-            cxy = 0.0
-            cxz = 0.0
-            cyz = 0.0
-            eloss = 0.0
-            dk = 0.0
-            ncoll = 0
-            over = 0
-            if size < 2:
-                mg = 0
-            for _c in range(mg):
-                r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-                i = np.int64(((r >> U32) * u_n) >> U32)
-                j = np.int64(((r & MASK32) * u_n1) >> U32)
-                if j >= i:
-                    j += 1
-                i += base
-                j += base
-                # uniform unit vector σ̂ (Marsaglia 1972)
-                while True:
-                    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-                    u1 = 2.0 * float(r >> U32) * INV32 - 1.0
-                    u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
-                    ss = u1 * u1 + u2 * u2
-                    if ss < 1.0:
-                        break
-                rr = 2.0 * math.sqrt(1.0 - ss)
-                kx = u1 * rr
-                ky = u2 * rr
-                kz = 1.0 - 2.0 * ss
-                dvx = src[i, 0] - src[j, 0]
-                dvy = src[i, 1] - src[j, 1]
-                dvz = src[i, 2] - src[j, 2]
-                # g = V_i − V_j − σ a σ̂_y x̂
-                x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-                if x <= 0.0:
-                    continue
-                r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-                if x > wg:
-                    wg = x
-                    over += 1
-                elif float(r >> U11) * INV53 * wg > x:
-                    continue
-                b = bcoef * x
-                jx = b * kx
-                jy = b * ky
-                jz = b * kz
-                src[i, 0] -= jx
-                src[i, 1] -= jy
-                src[i, 2] -= jz
-                src[j, 0] += jx
-                src[j, 1] += jy
-                src[j, 2] += jz
-                # ΔK = −b σ̂·(V_i − V_j) + b²
-                dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
-                cxx += kx * jx
-                cyy += ky * jy
-                czz += kz * jz
-                cxy += kx * jy
-                cxz += kx * jz
-                cyz += ky * jz
-                eloss += lcoef * x * x
-                ncoll += 1
-            gsum[g, 0] = cxx
-            gsum[g, 1] = cyy
-            gsum[g, 2] = czz
-            gsum[g, 3] = cxy
-            gsum[g, 4] = cxz
-            gsum[g, 5] = cyz
-            gsum[g, 6] = eloss
-            gsum[g, 7] = dk
-            gsum[g, 8] = ncoll
-            gsum[g, 9] = over
-            gsum[g, 10] = wg
+        if n_groups > 1:
+            for g in prange(n_groups):
+                _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef)
+        else:
+            _group_collide(0, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef)
         cxx = 0.0
         cyy = 0.0
         czz = 0.0
@@ -570,7 +609,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             wmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    if n_steps % 2 == 1:  # the current velocities are in the scratch buffer
+    if in_scratch:  # the current velocities are in the scratch buffer
         for p in prange(nn):
             v[p, 0] = src[p, 0]
             v[p, 1] = src[p, 1]
