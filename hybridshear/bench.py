@@ -5,7 +5,7 @@ import importlib
 
 #: target name → module with ``add_arguments(parser)`` and ``main(ns) -> int``
 TARGETS = {"edmd": "hybridshear.edmd.bench", "dsmc": "hybridshear.dsmc.bench",
-           "analysis": "hybridshear.analysis.bench"}
+           "analysis": "hybridshear.analysis.bench", "lammps": "hybridshear.lammps.bench"}
 
 
 def register(sub) -> None:

@@ -276,3 +276,28 @@ def test_results_do_not_depend_on_the_thread_count():
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert np.array_equal(out[0][0], out[1][0])
     assert np.array_equal(out[0][1], out[1][1])
+
+
+@pytest.mark.slow
+def test_agrees_with_the_previous_engine_on_the_reference_scenes(tmp_path):
+    # tests/data/dsmc_main_reference.json: the reference scenes of tools/dsmc_agreement.py run with
+    # the DSMC engine before the grouped, in-cache kernel (main at cf58396, one pair stream over the
+    # whole system, seed 11); here the current engine with another seed (independent samples).
+    # Every estimate must agree within 3.5 combined standard errors (the 2σ count is in the
+    # printout: ~5 % expected by chance).
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("dsmc_agreement",
+                                                  root / "tools" / "dsmc_agreement.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    ref = json.loads((root / "tests" / "data" / "dsmc_main_reference.json").read_text())
+    out = tmp_path / "new.json"
+    tool.run(out, replicas=ref["replicas"], seed=ref["seed"] + 1)
+    rows = tool.compare(ref, json.loads(out.read_text()))
+    assert len(rows) == sum(len(q) for q in ref["scenes"].values())
+    for name, k, va, ea, vb, eb, z in rows:
+        print(f"{name} {k}: previous {va:.5g} ± {ea:.2g}, now {vb:.5g} ± {eb:.2g}, z = {z:+.2f}")
+    bad = [(name, k, round(z, 2)) for name, k, *_, z in rows if not abs(z) < 3.5]
+    assert not bad, bad

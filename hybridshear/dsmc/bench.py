@@ -10,8 +10,15 @@ unless changed) by a fixed number of steps after a warm-up that also compiles th
 from __future__ import annotations
 
 import json
+import math
+import os
 import statistics
 import time
+
+import numpy as np
+from numba import njit
+
+from hybridshear.dsmc import kernels as K
 
 
 def add_arguments(p) -> None:
@@ -27,10 +34,12 @@ def add_arguments(p) -> None:
                    help="comma-separated Numba thread counts (default 1,2)")
     p.add_argument("--json", dest="json_path", default=None, help="also write the numbers here")
     p.add_argument("--against", metavar="FILE", help="compare with an earlier --json FILE")
+    p.add_argument("--profile", action="store_true",
+                   help="time the passes of a step separately (one thread) instead")
 
 
 def measure(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
-            repeats: int, threads: int = 1) -> dict:
+            repeats: int, threads: int = 1, replica: int = 0) -> dict:
     """Median ns per particle-step and collisions per second for ``n`` particles on ``threads``
     Numba threads (per CPU second with one thread, per wall second with more)."""
     import numba
@@ -42,7 +51,7 @@ def measure(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
     steps = max(5, int(work / n))
     ns_list, cps_list, wall_list, cpu_list = [], [], [], []
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    for r in range(repeats):
+    for r in range(replica, replica + repeats):
         rep = DSMCReplica(scene, r)
         rep.advance(max(2, int(2.0 / dt)))  # warm-up: compile, adapt the majorant
         c0 = rep._n_coll_total
@@ -63,6 +72,149 @@ def measure(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
             "collisions_per_s": statistics.median(cps_list),
             "ns_per_particle_step_wall": statistics.median(wall_list),
             "ns_per_particle_step_all": ns_list}
+
+
+def _load() -> str:
+    try:
+        return "load average " + " ".join(f"{x:.1f}" for x in os.getloadavg())
+    except OSError:
+        return "load average unknown"
+
+
+def _speeds(ns, sizes, threads, against) -> list[dict]:
+    """Every N: the repeats of all thread counts interleaved (1, 2, 1, 2, ...), then medians."""
+    out = []
+    print(f"median of {ns.repeats} (thread counts interleaved); dt = {ns.dt} mean free times, "
+          f"phi = {ns.phi}, e_n = {ns.e_n}, {ns.drive}; 1 thread: CPU time, more: wall time; "
+          f"{_load()}", flush=True)
+    for n in sizes:
+        runs = {th: [] for th in threads}
+        for r in range(ns.repeats):
+            for th in threads:
+                runs[th].append(measure(n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, 1, th,
+                                        replica=r))
+        one = None
+        for th in threads:
+            rs = runs[th]
+            m = {k: rs[0][k] for k in ("n_particles", "threads", "steps", "dt_mft")}
+            for k in ("ns_per_particle_step", "ns_per_particle_step_cpu", "collisions_per_s",
+                      "ns_per_particle_step_wall"):
+                m[k] = statistics.median(x[k] for x in rs)
+            m["ns_per_particle_step_all"] = [x["ns_per_particle_step"] for x in rs]
+            out.append(m)
+            one = one or m["ns_per_particle_step"]
+            line = (f"dsmc N={n:>9d} threads={th}: {m['ns_per_particle_step']:6.1f} ns per "
+                    f"particle-step (cpu {m['ns_per_particle_step_cpu']:.1f}, wall "
+                    f"{m['ns_per_particle_step_wall']:.1f}), speed-up vs 1 thread "
+                    f"{one / m['ns_per_particle_step']:4.2f}, "
+                    f"{m['collisions_per_s'] / 1e6:6.2f} M collisions/s")
+            ref = against.get((n, th))
+            if ref is not None:
+                line += (f"; before {ref['ns_per_particle_step']:.1f} ns, speed-up "
+                         f"{ref['ns_per_particle_step'] / m['ns_per_particle_step']:.2f}x")
+            print(line, flush=True)
+    print(f"done; {_load()}")
+    return out
+
+
+# ------------------------------------------------------------------------------ profile --
+@njit(cache=True)
+def _count_all(reps, nn, seed, u_g, cnt, gstart):
+    for r in range(reps):
+        for c in range(cnt.shape[0]):
+            K._chunk_count(c, nn, seed + np.uint64(r), u_g, cnt)
+
+
+def _offsets(cnt, gstart):
+    tot = cnt.sum(axis=0)
+    gstart[0] = 0
+    gstart[1:] = np.cumsum(tot)
+    cnt[:] = gstart[:-1][None, :] + np.cumsum(cnt, axis=0) - cnt
+
+
+@njit(cache=True)
+def _scatter_all(nn, seed, u_g, src, out, cnt):
+    for c in range(cnt.shape[0]):
+        K._chunk_scatter(c, nn, seed, u_g, src, out, cnt)
+
+
+@njit(cache=True)
+def _groups_all(nn, m, seed, inp, v, gstart, gsum, h, wmax, a):
+    for g in range(gstart.shape[0] - 1):
+        K._group_step(g, nn, m, seed, inp, v, gstart, gsum, 1.0, 0.0, 0.0, 0.0, h, wmax, a, 0.9,
+                    0.09)
+
+
+def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
+            repeats: int) -> dict:
+    """ns per particle-step of the passes of one step on one thread, medians of ``repeats``:
+    the counting (random group keys), the scatter into the groups, the group pass without
+    candidates (drive correction and streaming) and with them (the difference: the collisions),
+    and the whole step (``run_steps``; the rest is the per-step bookkeeping)."""
+    import numba
+
+    from hybridshear.dsmc.scene import DSMCScene
+    from hybridshear.dsmc.simulation import DSMCReplica
+
+    numba.set_num_threads(1)
+    rep = DSMCReplica(DSMCScene(phi=phi, e_n=e_n, n_particles=n, drive=drive, dt=dt), 0)
+    rep.advance(max(2, int(2.0 / dt)))
+    w_buf, cnt, gstart, gsum = rep._work
+    st, prm = rep._state, rep._prm
+    a, wmax = st[0], st[1]
+    dts = prm[3] / (4.0 * math.sqrt(math.pi) * prm[0] * prm[1] * math.sqrt(st[8]))
+    m = int(0.5 * n * prm[0] * prm[1] * 4.0 * math.pi * wmax * dts)
+    u_g = np.uint64(cnt.shape[1])
+    reps = max(1, int(work / n / 4))
+    seed = np.uint64(12345)
+    v = rep._v
+    many = cnt.shape[1] > 1
+
+    def cpu(f, *args):
+        t = time.process_time()
+        f(*args)
+        return time.process_time() - t
+
+    def one_round():
+        t = {}
+        if many:
+            t["count"] = cpu(_count_all, reps, n, seed, u_g, cnt, gstart) / reps
+            ts = 0.0
+            for r in range(reps):
+                _count_all(1, n, seed, u_g, cnt, gstart)
+                _offsets(cnt, gstart)
+                ts += cpu(_scatter_all, n, seed, u_g, v, w_buf, cnt)
+            t["scatter"] = ts / reps
+        inp = w_buf if many else v
+        t["stream"] = cpu(lambda: [_groups_all(n, 0, seed, inp, v, gstart, gsum, 0.0, wmax, a)
+                                   for _ in range(reps)]) / reps
+        tg = cpu(lambda: [_groups_all(n, m, seed + np.uint64(r), v, v, gstart, gsum, 0.0, wmax,
+                                      a) for r in range(reps)]) / reps
+        t["collide"] = tg - t["stream"]
+        acc = np.zeros(K.ACC_SIZE)
+        t["step"] = cpu(K.run_steps, v, reps, st, prm, acc, rep._rng, rep._work) / reps
+        t["rest"] = t["step"] - sum(t[k] for k in ("count", "scatter", "stream", "collide")
+                                    if k in t)
+        return t
+
+    one_round()  # compile
+    rounds = [one_round() for _ in range(repeats)]
+    out = {"n_particles": n, "groups": int(cnt.shape[1]), "candidates_per_particle_step": m / n,
+           "collisions_per_candidate": float(rep._n_coll_total) / max(
+               rep.steps * m, 1)}
+    for k in rounds[0]:
+        out[k] = statistics.median(1e9 * r[k] / n for r in rounds)
+    return out
+
+
+def _print_profile(pr: dict) -> None:
+    print(f"-- profile N = {pr['n_particles']} ({pr['groups']} groups, "
+          f"{pr['candidates_per_particle_step']:.3f} candidates per particle-step, one thread; "
+          f"{_load()}):")
+    for k in ("count", "scatter", "stream", "collide", "rest", "step"):
+        if k in pr:
+            share = 100.0 * pr[k] / pr["step"]
+            print(f"   {k:8s} {pr[k]:6.2f} ns per particle-step ({share:4.0f} %)")
 
 
 def main(ns) -> int:
@@ -90,25 +242,12 @@ def main(ns) -> int:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"--against={ns.against!r} is invalid: allowed a DSMC bench JSON "
                              f"file ({exc})") from None
-    out = []
-    print(f"median of {ns.repeats}; dt = {ns.dt} mean free times, phi = {ns.phi}, "
-          f"e_n = {ns.e_n}, {ns.drive}; 1 thread: CPU time, more: wall time")
-    for n in sizes:
-        one = None
-        for th in threads:
-            m = measure(n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, ns.repeats, th)
-            out.append(m)
-            one = one or m["ns_per_particle_step"]
-            line = (f"dsmc N={n:>9d} threads={th}: {m['ns_per_particle_step']:6.1f} ns per "
-                    f"particle-step (cpu {m['ns_per_particle_step_cpu']:.1f}, wall "
-                    f"{m['ns_per_particle_step_wall']:.1f}), speed-up vs 1 thread "
-                    f"{one / m['ns_per_particle_step']:4.2f}, "
-                    f"{m['collisions_per_s'] / 1e6:6.2f} M collisions/s")
-            ref = against.get((n, th))
-            if ref is not None:
-                line += (f"; before {ref['ns_per_particle_step']:.1f} ns, speed-up "
-                         f"{ref['ns_per_particle_step'] / m['ns_per_particle_step']:.2f}x")
-            print(line, flush=True)
+    if ns.profile:
+        out = [profile(n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, ns.repeats) for n in sizes]
+        for pr in out:
+            _print_profile(pr)
+    else:
+        out = _speeds(ns, sizes, threads, against)
     if ns.json_path:
         from hybridshear.io.atomic import write_text_atomic
         write_text_atomic(ns.json_path, json.dumps(out, indent=2) + "\n")

@@ -25,10 +25,13 @@ sphere), the collision frequency is then that of the Enskog operator σ² χ n �
 Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
 T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
 
-Speed: the particles are re-sorted every step into random groups of ~8192 (a counting sort fused
-with the streaming pass) and the candidates of a step are drawn within the groups, so that the
-collision pass works in cache; chunks and groups run in parallel over Numba threads, with random
-streams per chunk/group, so that results do not depend on the number of threads.
+Speed: the particles are re-sorted every few steps into random groups of ~8192 (a counting sort)
+and the candidates of a step are drawn within the groups; each group is streamed and collided
+while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
+candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
+|V_i − V_j| + |a|/2 of σ̂·g (most are).  Chunks and groups run in parallel over Numba threads,
+with random streams per chunk/group and partial sums combined in a fixed order, so that results
+do not depend on the number of threads.
 """
 from __future__ import annotations
 
@@ -58,7 +61,7 @@ ACC_BGK = 21        # particles redrawn by the BGK-like term (count)
 ACC_OVERMAX = 22    # candidates with σ̂·g above the majorant (w_max raised)
 ACC_MOMENTUM = 23   # largest |mean velocity| removed by the driven runs (rounding level), max
 ACC_SIZE = 24
-STATE_SIZE = 9
+STATE_SIZE = 10
 
 SQRT_PI = math.sqrt(math.pi)
 U11 = np.uint64(11)
@@ -161,12 +164,14 @@ def sample_f0(temperature, c, fmax):
 #: particles per collision group (the pairs of a step are drawn within groups of about this size,
 #: 192 kB of velocities: they stay in the core's L2 cache)
 GROUP = 8192
-#: particles per chunk of the streaming/sorting pass (the unit of parallel work there)
+#: particles per chunk of the sorting pass (the unit of parallel work there)
 CHUNK = 16384
-#: columns of the per-chunk sums of the streaming pass
-_CS = 10
-#: columns of the per-group sums of the collision pass
-_GS = 11
+#: steps between two re-sorts into new random groups (the step count is kept in state[9])
+SORT_EVERY = 4
+#: columns of the per-group sums: 0–5 collisional transfer (xx, yy, zz, xy, xz, yz), 6 energy lost,
+#: 7 ΔK of the collisions, 8 collisions, 9 majorant raised, 10 the group's majorant, 11–16 kinetic
+#: sums Σ V_a V_b at mid-stream, 17 Σ V⁴, 18–20 total momentum after streaming
+_GS = 21
 
 
 @njit(cache=True, inline="always")
@@ -191,22 +196,42 @@ def _stream(seed, k, salt):
 
 
 @njit(cache=True, inline="always")
-def _chunk_keys(c, nn, seed, u_g, keys, cnt):
-    """Random group of each particle of chunk c, and the chunk's count per group."""
+def _chunk_count(c, nn, seed, u_g, cnt):
+    """Count the particles of chunk c per random group (the keys are drawn again, from the same
+    stream, by :func:`_chunk_scatter`: no key array is written or read)."""
     for g in range(cnt.shape[1]):
         cnt[c, g] = 0
     r0, r1, r2, r3 = _stream(seed, c, 1)
-    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+    for _p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
         r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-        kg = np.int32(((r >> U32) * u_g) >> U32)
-        keys[p] = kg
-        cnt[c, kg] += 1
+        cnt[c, np.int64(((r >> U32) * u_g) >> U32)] += 1
 
 
 @njit(cache=True, inline="always")
-def _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, sort):
-    """Drive correction and the two half-streams of chunk c, its kinetic sums into csum[c] and
-    the velocities into ``out`` at the counting-sort offsets (``sort``) or in place."""
+def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
+    """Copy the velocities of chunk c to their group's place in ``out`` (counting sort: ``cnt``
+    holds the chunk's first destination in every group)."""
+    r0, r1, r2, r3 = _stream(seed, c, 1)
+    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        kg = np.int64(((r >> U32) * u_g) >> U32)
+        d = cnt[c, kg]
+        cnt[c, kg] = d + 1
+        out[d, 0] = src[p, 0]
+        out[d, 1] = src[p, 1]
+        out[d, 2] = src[p, 2]
+
+
+@njit(cache=True, inline="always")
+def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
+                lcoef):
+    """One step of group g, in cache: the pending drive correction and the two half-streams of its
+    velocities (read from ``inp``, written to ``v`` at the same places) with the kinetic sums
+    between, then its NTC candidates (its share of the step's m by size) and their collisions;
+    the sums into gsum[g]."""
+    base = gstart[g]
+    end = gstart[g + 1]
+    size = end - base
     sxx = 0.0
     syy = 0.0
     szz = 0.0
@@ -217,10 +242,10 @@ def _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, sor
     mx = 0.0
     my = 0.0
     mz = 0.0
-    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
-        vy = scale * (src[p, 1] - shy)
-        vz = scale * (src[p, 2] - shz)
-        vx = scale * (src[p, 0] - shx) - h * vy
+    for p in range(base, end):
+        vy = scale * (inp[p, 1] - shy)
+        vz = scale * (inp[p, 2] - shz)
+        vx = scale * (inp[p, 0] - shx) - h * vy
         sxx += vx * vx
         syy += vy * vy
         szz += vz * vz
@@ -233,38 +258,27 @@ def _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, sor
         mx += vx
         my += vy
         mz += vz
-        if sort:
-            kg = keys[p]
-            d = cnt[c, kg]
-            cnt[c, kg] = d + 1
-        else:
-            d = p
-        out[d, 0] = vx
-        out[d, 1] = vy
-        out[d, 2] = vz
-    csum[c, 0] = sxx
-    csum[c, 1] = syy
-    csum[c, 2] = szz
-    csum[c, 3] = sxy
-    csum[c, 4] = sxz
-    csum[c, 5] = syz
-    csum[c, 6] = s4
-    csum[c, 7] = mx
-    csum[c, 8] = my
-    csum[c, 9] = mz
-
-
-@njit(cache=True, inline="always")
-def _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef):
-    """The NTC candidates of group g (its share of the step's m by size) and their collisions;
-    the sums into gsum[g]."""
-    base = gstart[g]
-    size = gstart[g + 1] - base
-    mg = (m * gstart[g + 1]) // nn - (m * base) // nn
+        v[p, 0] = vx
+        v[p, 1] = vy
+        v[p, 2] = vz
+    gsum[g, 11] = sxx
+    gsum[g, 12] = syy
+    gsum[g, 13] = szz
+    gsum[g, 14] = sxy
+    gsum[g, 15] = sxz
+    gsum[g, 16] = syz
+    gsum[g, 17] = s4
+    gsum[g, 18] = mx
+    gsum[g, 19] = my
+    gsum[g, 20] = mz
+    mg = (m * end) // nn - (m * base) // nn
     r0, r1, r2, r3 = _stream(seed, g, 2)
     u_n = np.uint64(size)
     u_n1 = np.uint64(max(size - 1, 1))
     wg = wmax
+    # σ̂·g_shifted = σ̂·(V_i − V_j) − a σ̂_x σ̂_y ≤ |V_i − V_j| + |a|/2: a candidate whose acceptance
+    # level u w_max is above that bound is rejected before σ̂ is drawn
+    ha = 0.5 * abs(a)
     cxx = 0.0
     cyy = 0.0
     czz = 0.0
@@ -285,6 +299,14 @@ def _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef):
             j += 1
         i += base
         j += base
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        u = float(r >> U11) * INV53
+        dvx = v[i, 0] - v[j, 0]
+        dvy = v[i, 1] - v[j, 1]
+        dvz = v[i, 2] - v[j, 2]
+        t = u * wg - ha
+        if t > 0.0 and t * t >= dvx * dvx + dvy * dvy + dvz * dvz:
+            continue
         # uniform unit vector σ̂ (Marsaglia 1972)
         while True:
             r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
@@ -297,29 +319,25 @@ def _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef):
         kx = u1 * rr
         ky = u2 * rr
         kz = 1.0 - 2.0 * ss
-        dvx = src[i, 0] - src[j, 0]
-        dvy = src[i, 1] - src[j, 1]
-        dvz = src[i, 2] - src[j, 2]
-        # g = V_i − V_j − σ a σ̂_y x̂
+        # g = V_i − V_j − σ a σ̂_y x̂; accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
         x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
         if x <= 0.0:
             continue
-        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
         if x > wg:
             wg = x
             over += 1
-        elif float(r >> U11) * INV53 * wg > x:
+        elif u * wg > x:
             continue
         b = bcoef * x
         jx = b * kx
         jy = b * ky
         jz = b * kz
-        src[i, 0] -= jx
-        src[i, 1] -= jy
-        src[i, 2] -= jz
-        src[j, 0] += jx
-        src[j, 1] += jy
-        src[j, 2] += jz
+        v[i, 0] -= jx
+        v[i, 1] -= jy
+        v[i, 2] -= jz
+        v[j, 0] += jx
+        v[j, 1] += jy
+        v[j, 2] += jz
         # ΔK = −b σ̂·(V_i − V_j) + b²
         dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
         cxx += kx * jx
@@ -344,26 +362,29 @@ def _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef):
 
 
 def workspace(n: int) -> tuple:
-    """Scratch arrays of :func:`run_steps` for ``n`` particles: the second velocity buffer, the
-    group keys, the chunk × group counts, the group starts and the partial sums."""
+    """Scratch arrays of :func:`run_steps` for ``n`` particles: the buffer the counting sort
+    writes into, the chunk × group counts, the group starts and the per-group sums."""
     g = max(1, n // GROUP)
     c = max(1, -(-n // CHUNK))
-    return (np.empty((n, 3)), np.empty(n, np.int32), np.zeros((c, g), np.int64),
-            np.zeros(g + 1, np.int64), np.zeros((c, _CS)), np.zeros((g, _GS)))
+    return (np.empty((n, 3)), np.zeros((c, g), np.int64), np.zeros(g + 1, np.int64),
+            np.zeros((g, _GS)))
 
 
 @njit(cache=True, parallel=True)
 def run_steps(v, n_steps, state, prm, acc, rng, work):
     """Advance the DSMC by ``n_steps`` time steps, adding step averages into ``acc``.
 
-    Each step re-sorts the particles into random groups of about :data:`GROUP` (a counting sort
-    fused with the streaming pass) and draws the NTC candidate pairs within each group, with the
-    per-particle candidate rate of the whole system: the Enskog operator of a homogeneous state
-    does not care which particles are paired, only how often, and the regrouping every step keeps
-    them uncorrelated (a pair meets again within a step with probability ~ ν δt/GROUP ≈ 1e-5).  The
-    groups then live in cache, and chunks and groups run in parallel (``prange``).  Every random
-    stream is derived from the master state, the step and the chunk or group number, and partial
-    sums are combined in a fixed order, so the result does not depend on the number of threads.
+    Every :data:`SORT_EVERY` steps the particles are re-sorted into random groups of about
+    :data:`GROUP` (a counting sort), and every step draws the NTC candidate pairs within each
+    group, with the per-particle candidate rate of the whole system: the Enskog operator of a
+    homogeneous state does not care which particles are paired, only how often, and the frequent
+    regrouping keeps them uncorrelated (a pair meets again between two re-sorts with probability
+    ~ ν δt SORT_EVERY/GROUP ≈ 5e-5, the 1/N of a system of GROUP particles).  Each group is
+    streamed and collided while it sits in cache, and chunks and groups run in parallel
+    (``prange``).
+    Every random stream is derived from the master state, the step and the chunk or group
+    number, and partial sums are combined in a fixed order, so the result does not depend on the
+    number of threads.
 
     Parameters
     ----------
@@ -373,9 +394,10 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n_steps : int
     state : ndarray, shape (STATE_SIZE,)
         Scalars carried between calls: [a, w_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
-        bgk_remainder, T].  ``a`` is the shear rate in the current velocity units (divided by the
-        same factor as the velocities when they are renormalised); ``scale``/``shift`` the pending
-        drive correction V → scale (V − shift); ``T`` the temperature after that correction.
+        bgk_remainder, T, steps done].  ``a`` is the shear rate in the current velocity units
+        (divided by the same factor as the velocities when they are renormalised);
+        ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
+        temperature after that correction.
     prm : ndarray, shape (8,)
         Constants [n, chi, alpha, dt_mft, drive, c_f0, fmax_f0, renormalise].  ``dt_mft`` is δt in
         mean free times 1/ν_M, ν_M = 4√π n σ² χ √T (the Enskog collision frequency of a Maxwellian).
@@ -389,7 +411,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     Returns the kinetic energy (non-finite if the state broke).
     """
     nn = v.shape[0]
-    w_buf, keys, cnt, gstart, csum, gsum = work
+    w_buf, cnt, gstart, gsum = work
     n_chunks = cnt.shape[0]
     n_groups = cnt.shape[1]
     u_g = np.uint64(n_groups)
@@ -416,23 +438,21 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     t_cur = state[8]
     bcoef = 0.5 * (1.0 + alpha)
     lcoef = 0.25 * (1.0 - alpha * alpha)
-    src = v
-    dst = w_buf
-    in_scratch = False
     k_now = 0.0
+    if n_groups == 1:
+        gstart[0] = 0
+        gstart[1] = nn
     for _step in range(n_steps):
         seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
         dt = dt_mft / nu_m
         h = 0.5 * a * dt
-        # --- random group of every particle, counted per chunk, and the destination offsets of
-        # the counting sort (group-major, chunks in order: stable) -------------------------------
-        if n_groups > 1:
-            if n_chunks > 1:
-                for c in prange(n_chunks):
-                    _chunk_keys(c, nn, seed, u_g, keys, cnt)
-            else:
-                _chunk_keys(0, nn, seed, u_g, keys, cnt)
+        # --- a random group for every particle: counted per chunk, the destination offsets
+        # (group-major, chunks in order), and the scatter into the scratch buffer ----------------
+        inp = v
+        if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
+            for c in prange(n_chunks):
+                _chunk_count(c, nn, seed, u_g, cnt)
             o = 0
             for g in range(n_groups):
                 gstart[g] = o
@@ -441,24 +461,22 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
                     cnt[c, g] = o
                     o += k
             gstart[n_groups] = o
-            out = dst
-        else:  # one group: no sorting, stream in place
-            for c in range(n_chunks):
-                cnt[c, 0] = c * CHUNK
-            gstart[0] = 0
-            gstart[1] = nn
-            out = src
-        # --- pending drive correction, streaming in two halves, kinetic sampling between, and the
-        # scatter into the groups ----------------------------------------------------------------
-        if n_chunks > 1:
             for c in prange(n_chunks):
-                _chunk_stream(c, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h,
-                              n_groups > 1)
-        else:
-            _chunk_stream(0, nn, src, out, keys, cnt, csum, scale, shx, shy, shz, h, n_groups > 1)
+                _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+            inp = w_buf
+        # --- the step's m NTC candidates, shared among the groups by size ------------------------
+        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
+        m = int(mreal)
+        rem = mreal - m
+        # --- per group, in cache: pending drive correction, streaming in two halves with the
+        # kinetic sampling between, collisions (back into v) ---------------------------------------
         if n_groups > 1:
-            src, dst = dst, src
-            in_scratch = not in_scratch
+            for g in prange(n_groups):
+                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
+                            a, bcoef, lcoef)
+        else:
+            _group_step(0, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a,
+                        bcoef, lcoef)
         sxx = 0.0
         syy = 0.0
         szz = 0.0
@@ -469,40 +487,6 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         mx = 0.0
         my = 0.0
         mz = 0.0
-        for c in range(n_chunks):
-            sxx += csum[c, 0]
-            syy += csum[c, 1]
-            szz += csum[c, 2]
-            sxy += csum[c, 3]
-            sxz += csum[c, 4]
-            syz += csum[c, 5]
-            s4 += csum[c, 6]
-            mx += csum[c, 7]
-            my += csum[c, 8]
-            mz += csum[c, 9]
-        tt = (sxx + syy + szz) / (3.0 * nn)
-        nt = nn * tt
-        # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
-        k_now = 0.5 * (sxx - 2.0 * h * sxy + h * h * syy + syy + szz)
-        acc[ACC_PK + 0] += sxx / nt
-        acc[ACC_PK + 1] += syy / nt
-        acc[ACC_PK + 2] += szz / nt
-        acc[ACC_PK + 3] += sxy / nt
-        acc[ACC_PK + 4] += sxz / nt
-        acc[ACC_PK + 5] += syz / nt
-        acc[ACC_CUMULANT] += 3.0 * (s4 / nn) / (5.0 * (3.0 * tt) ** 2) - 1.0
-        acc[ACC_LAMBDA] += a / (2.0 * math.pi * n * chi * math.sqrt(tt))
-        if a != 0.0:
-            acc[ACC_THETA] += tt / (a * a)
-        # --- collisions (NTC), the step's m candidates shared among the groups by size ------------
-        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
-        m = int(mreal)
-        rem = mreal - m
-        if n_groups > 1:
-            for g in prange(n_groups):
-                _group_collide(g, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef)
-        else:
-            _group_collide(0, nn, m, seed, src, gstart, gsum, wmax, a, bcoef, lcoef)
         cxx = 0.0
         cyy = 0.0
         czz = 0.0
@@ -524,6 +508,30 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             ncoll += gsum[g, 8]
             acc[ACC_OVERMAX] += gsum[g, 9]
             wmax = max(wmax, gsum[g, 10])
+            sxx += gsum[g, 11]
+            syy += gsum[g, 12]
+            szz += gsum[g, 13]
+            sxy += gsum[g, 14]
+            sxz += gsum[g, 15]
+            syz += gsum[g, 16]
+            s4 += gsum[g, 17]
+            mx += gsum[g, 18]
+            my += gsum[g, 19]
+            mz += gsum[g, 20]
+        tt = (sxx + syy + szz) / (3.0 * nn)
+        nt = nn * tt
+        # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
+        k_now = 0.5 * (sxx - 2.0 * h * sxy + h * h * syy + syy + szz)
+        acc[ACC_PK + 0] += sxx / nt
+        acc[ACC_PK + 1] += syy / nt
+        acc[ACC_PK + 2] += szz / nt
+        acc[ACC_PK + 3] += sxy / nt
+        acc[ACC_PK + 4] += sxz / nt
+        acc[ACC_PK + 5] += syz / nt
+        acc[ACC_CUMULANT] += 3.0 * (s4 / nn) / (5.0 * (3.0 * tt) ** 2) - 1.0
+        acc[ACC_LAMBDA] += a / (2.0 * math.pi * n * chi * math.sqrt(tt))
+        if a != 0.0:
+            acc[ACC_THETA] += tt / (a * a)
         k_before = k_now
         k_now += dk
         # The collisional sums run over a step in which T changes by O(ζδt) (cooling, then the
@@ -550,6 +558,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         acc[ACC_NUC] += 2.0 * ncoll / (nn * dt_mft) * rc
         acc[ACC_ZETA] += eloss / (1.5 * nn * t_avg * dt_mft) * rc
         acc[ACC_STEPS] += 1.0
+        state[9] += 1.0
         # --- drive correction for the next pass ---------------------------------------------------
         shx = 0.0
         shy = 0.0
@@ -585,14 +594,14 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
                 wx /= sc
                 wy /= sc
                 wz /= sc
-                px += wx - src[p, 0]
-                py += wy - src[p, 1]
-                pz += wz - src[p, 2]
+                px += wx - v[p, 0]
+                py += wy - v[p, 1]
+                pz += wz - v[p, 2]
                 k_now += 0.5 * (wx * wx + wy * wy + wz * wz
-                                - src[p, 0] ** 2 - src[p, 1] ** 2 - src[p, 2] ** 2)
-                src[p, 0] = wx
-                src[p, 1] = wy
-                src[p, 2] = wz
+                                - v[p, 0] ** 2 - v[p, 1] ** 2 - v[p, 2] ** 2)
+                v[p, 0] = wx
+                v[p, 1] = wy
+                v[p, 2] = wz
             acc[ACC_BGK] += nb
             # the BGK term conserves momentum and energy on average; enforce both exactly
             k_now += 0.5 * nn * (shx * shx + shy * shy + shz * shz)
@@ -609,11 +618,6 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             wmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    if in_scratch:  # the current velocities are in the scratch buffer
-        for p in prange(nn):
-            v[p, 0] = src[p, 0]
-            v[p, 1] = src[p, 1]
-            v[p, 2] = src[p, 2]
     state[0] = a
     state[1] = wmax
     state[2] = rem
