@@ -262,9 +262,11 @@ def test_thresholds_from_dsmc_vs_theory(drive):
 def test_results_do_not_depend_on_the_thread_count():
     # random streams per chunk/group and partial sums combined in a fixed order: the same seed
     # gives bit-identical velocities and accumulators on one and on two threads (N spans several
-    # groups and chunks of the kernel)
+    # groups and chunks of the kernel, and is large enough for its parallel passes; the 6 steps
+    # include a re-sort)
     import numba
-    n = 5 * K.GROUP
+    n = max(5 * K.GROUP, K.PARALLEL_MIN)
+    assert 6 > K.SORT_EVERY
     assert n > 2 * K.CHUNK
     out = []
     for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):

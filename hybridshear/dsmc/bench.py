@@ -83,6 +83,11 @@ def _load() -> str:
 
 def _speeds(ns, sizes, threads, against) -> list[dict]:
     """Every N: the repeats of all thread counts interleaved (1, 2, 1, 2, ...), then medians."""
+    import numba
+    most = numba.config.NUMBA_NUM_THREADS
+    if max(threads) > most:
+        print(f"threads above NUMBA_NUM_THREADS = {most} left out")
+        threads = [t for t in threads if t <= most] or [1]
     out = []
     print(f"median of {ns.repeats} (thread counts interleaved); dt = {ns.dt} mean free times, "
           f"phi = {ns.phi}, e_n = {ns.e_n}, {ns.drive}; 1 thread: CPU time, more: wall time; "

@@ -166,6 +166,9 @@ def sample_f0(temperature, c, fmax):
 GROUP = 8192
 #: particles per chunk of the sorting pass (the unit of parallel work there)
 CHUNK = 16384
+#: smallest N whose passes run in parallel (below, one step is too short to share out: the threads
+#: would mostly wait for each other, above all on a loaded machine); results do not depend on it
+PARALLEL_MIN = 100_000
 #: steps between two re-sorts into new random groups (the step count is kept in state[9])
 SORT_EVERY = 4
 #: columns of the per-group sums: 0–5 collisional transfer (xx, yy, zz, xy, xz, yz), 6 energy lost,
@@ -415,6 +418,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n_chunks = cnt.shape[0]
     n_groups = cnt.shape[1]
     u_g = np.uint64(n_groups)
+    par = nn >= PARALLEL_MIN and n_groups > 1
     s0 = rng[0]
     s1 = rng[1]
     s2 = rng[2]
@@ -451,8 +455,12 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         # (group-major, chunks in order), and the scatter into the scratch buffer ----------------
         inp = v
         if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
-            for c in prange(n_chunks):
-                _chunk_count(c, nn, seed, u_g, cnt)
+            if par:
+                for c in prange(n_chunks):
+                    _chunk_count(c, nn, seed, u_g, cnt)
+            else:
+                for c in range(n_chunks):
+                    _chunk_count(c, nn, seed, u_g, cnt)
             o = 0
             for g in range(n_groups):
                 gstart[g] = o
@@ -461,8 +469,12 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
                     cnt[c, g] = o
                     o += k
             gstart[n_groups] = o
-            for c in prange(n_chunks):
-                _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+            if par:
+                for c in prange(n_chunks):
+                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+            else:
+                for c in range(n_chunks):
+                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
             inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
@@ -470,13 +482,14 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         rem = mreal - m
         # --- per group, in cache: pending drive correction, streaming in two halves with the
         # kinetic sampling between, collisions (back into v) ---------------------------------------
-        if n_groups > 1:
+        if par:
             for g in prange(n_groups):
                 _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
                             a, bcoef, lcoef)
         else:
-            _group_step(0, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a,
-                        bcoef, lcoef)
+            for g in range(n_groups):
+                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
+                            a, bcoef, lcoef)
         sxx = 0.0
         syy = 0.0
         szz = 0.0
