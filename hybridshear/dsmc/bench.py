@@ -98,7 +98,6 @@ def _speeds(ns, sizes, threads, against) -> list[dict]:
             for th in threads:
                 runs[th].append(measure(n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, 1, th,
                                         replica=r))
-        one = None
         for th in threads:
             rs = runs[th]
             m = {k: rs[0][k] for k in ("n_particles", "threads", "steps", "dt_mft")}
@@ -106,12 +105,16 @@ def _speeds(ns, sizes, threads, against) -> list[dict]:
                       "ns_per_particle_step_wall"):
                 m[k] = statistics.median(x[k] for x in rs)
             m["ns_per_particle_step_all"] = [x["ns_per_particle_step"] for x in rs]
+            # wall time against wall time of the same round (the rounds are interleaved)
+            first = runs[threads[0]]
+            m["speedup_wall"] = statistics.median(
+                a["ns_per_particle_step_wall"] / b["ns_per_particle_step_wall"]
+                for a, b in zip(first, rs))
             out.append(m)
-            one = one or m["ns_per_particle_step"]
             line = (f"dsmc N={n:>9d} threads={th}: {m['ns_per_particle_step']:6.1f} ns per "
                     f"particle-step (cpu {m['ns_per_particle_step_cpu']:.1f}, wall "
-                    f"{m['ns_per_particle_step_wall']:.1f}), speed-up vs 1 thread "
-                    f"{one / m['ns_per_particle_step']:4.2f}, "
+                    f"{m['ns_per_particle_step_wall']:.1f}), wall speed-up vs {threads[0]} "
+                    f"thread(s) {m['speedup_wall']:4.2f}, "
                     f"{m['collisions_per_s'] / 1e6:6.2f} M collisions/s")
             ref = against.get((n, th))
             if ref is not None:
