@@ -156,7 +156,8 @@ def _groups_all(nn, m, seed, inp, v, gstart, gsum, h, wmax, a):
 def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
             repeats: int) -> dict:
     """ns per particle-step of the passes of one step on one thread, medians of ``repeats``:
-    the counting (random group keys), the scatter into the groups, the group pass without
+    the counting (random group keys) and the scatter into the groups (per step: a re-sort's cost
+    over :data:`~hybridshear.dsmc.kernels.SORT_EVERY`), the group pass without
     candidates (drive correction and streaming) and with them (the difference: the collisions),
     and the whole step (``run_steps``; the rest is the per-step bookkeeping)."""
     import numba
@@ -193,6 +194,9 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
                 _offsets(cnt, gstart)
                 ts += cpu(_scatter_all, n, seed, u_g, v, w_buf, cnt)
             t["scatter"] = ts / reps
+            # a re-sort every SORT_EVERY steps: its share of one step
+            t["count"] /= K.SORT_EVERY
+            t["scatter"] /= K.SORT_EVERY
         inp = w_buf if many else v
         t["stream"] = cpu(lambda: [_groups_all(n, 0, seed, inp, v, gstart, gsum, 0.0, wmax, a)
                                    for _ in range(reps)]) / reps
@@ -216,7 +220,8 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
 
 
 def _print_profile(pr: dict) -> None:
-    print(f"-- profile N = {pr['n_particles']} ({pr['groups']} groups, "
+    print(f"-- profile N = {pr['n_particles']} ({pr['groups']} groups, re-sorted every "
+          f"{K.SORT_EVERY} steps (count and scatter per step), "
           f"{pr['candidates_per_particle_step']:.3f} candidates per particle-step, one thread; "
           f"{_load()}):")
     for k in ("count", "scatter", "stream", "collide", "rest", "step"):
