@@ -23,15 +23,22 @@ One time step δt is
 The number of candidates per step is ½ N n σ² χ 4π w_max δt (the σ̂ integral runs over the whole
 sphere), the collision frequency is then that of the Enskog operator σ² χ n ∫dV1 ∫dσ̂ Θ(σ̂·g)(σ̂·g) f.
 Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
-T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).  Candidates are drawn with
-xoshiro256+ in batches whose velocities are touched first, so that their cache misses overlap.
+T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
+
+Speed: the particles are re-sorted every few steps into random groups of ~8192 (a counting sort)
+and the candidates of a step are drawn within the groups; each group is streamed and collided
+while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
+candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
+|V_i − V_j| + |a|/2 of σ̂·g (most are).  Chunks and groups run in parallel over Numba threads,
+with random streams per chunk/group and partial sums combined in a fixed order, so that results
+do not depend on the number of threads.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 DRIVE_NONE = 0
 DRIVE_ANTIDRAG = 1
@@ -54,10 +61,9 @@ ACC_BGK = 21        # particles redrawn by the BGK-like term (count)
 ACC_OVERMAX = 22    # candidates with σ̂·g above the majorant (w_max raised)
 ACC_MOMENTUM = 23   # largest |mean velocity| removed by the driven runs (rounding level), max
 ACC_SIZE = 24
-STATE_SIZE = 9
+STATE_SIZE = 10
 
 SQRT_PI = math.sqrt(math.pi)
-BATCH = 32
 U11 = np.uint64(11)
 U17 = np.uint64(17)
 U32 = np.uint64(32)
@@ -155,39 +161,268 @@ def sample_f0(temperature, c, fmax):
             return vx, vy, vz
 
 
-@njit(cache=True)
-def run_steps(v, n_steps, state, prm, acc, rng):
+#: particles per collision group (the pairs of a step are drawn within groups of about this size,
+#: 192 kB of velocities: they stay in the core's L2 cache)
+GROUP = 8192
+#: particles per chunk of the sorting pass (the unit of parallel work there)
+CHUNK = 16384
+#: smallest N whose passes run in parallel (below, one step is too short to share out: the threads
+#: would mostly wait for each other, above all on a loaded machine); results do not depend on it
+PARALLEL_MIN = 100_000
+#: steps between two re-sorts into new random groups (the step count is kept in state[9])
+SORT_EVERY = 4
+#: columns of the per-group sums: 0–5 collisional transfer (xx, yy, zz, xy, xz, yz), 6 energy lost,
+#: 7 ΔK of the collisions, 8 collisions, 9 majorant raised, 10 the group's majorant, 11–16 kinetic
+#: sums Σ V_a V_b at mid-stream, 17 Σ V⁴, 18–20 total momentum after streaming
+_GS = 21
+
+
+@njit(cache=True, inline="always")
+def _splitmix(x):
+    """splitmix64 (Steele, Lea & Flood 2014): (output, next x)."""
+    x = x + np.uint64(0x9E3779B97F4A7C15)
+    z = x
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31)), x
+
+
+@njit(cache=True, inline="always")
+def _stream(seed, k, salt):
+    """Independent xoshiro256+ state number k of a step (salt tells the passes apart)."""
+    x = seed ^ (np.uint64(k) * np.uint64(0xD1B54A32D192ED03) + np.uint64(salt))
+    s0, x = _splitmix(x)
+    s1, x = _splitmix(x)
+    s2, x = _splitmix(x)
+    s3, x = _splitmix(x)
+    return s0, s1, s2, s3
+
+
+@njit(cache=True, inline="always")
+def _chunk_count(c, nn, seed, u_g, cnt):
+    """Count the particles of chunk c per random group (the keys are drawn again, from the same
+    stream, by :func:`_chunk_scatter`: no key array is written or read)."""
+    for g in range(cnt.shape[1]):
+        cnt[c, g] = 0
+    r0, r1, r2, r3 = _stream(seed, c, 1)
+    for _p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        cnt[c, np.int64(((r >> U32) * u_g) >> U32)] += 1
+
+
+@njit(cache=True, inline="always")
+def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
+    """Copy the velocities of chunk c to their group's place in ``out`` (counting sort: ``cnt``
+    holds the chunk's first destination in every group)."""
+    r0, r1, r2, r3 = _stream(seed, c, 1)
+    for p in range(c * CHUNK, min(nn, (c + 1) * CHUNK)):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        kg = np.int64(((r >> U32) * u_g) >> U32)
+        d = cnt[c, kg]
+        cnt[c, kg] = d + 1
+        out[d, 0] = src[p, 0]
+        out[d, 1] = src[p, 1]
+        out[d, 2] = src[p, 2]
+
+
+@njit(cache=True, inline="always")
+def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
+                lcoef):
+    """One step of group g, in cache: the pending drive correction and the two half-streams of its
+    velocities (read from ``inp``, written to ``v`` at the same places) with the kinetic sums
+    between, then its NTC candidates (its share of the step's m by size) and their collisions;
+    the sums into gsum[g]."""
+    base = gstart[g]
+    end = gstart[g + 1]
+    size = end - base
+    sxx = 0.0
+    syy = 0.0
+    szz = 0.0
+    sxy = 0.0
+    sxz = 0.0
+    syz = 0.0
+    s4 = 0.0
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for p in range(base, end):
+        vy = scale * (inp[p, 1] - shy)
+        vz = scale * (inp[p, 2] - shz)
+        vx = scale * (inp[p, 0] - shx) - h * vy
+        sxx += vx * vx
+        syy += vy * vy
+        szz += vz * vz
+        sxy += vx * vy
+        sxz += vx * vz
+        syz += vy * vz
+        q = vx * vx + vy * vy + vz * vz
+        s4 += q * q
+        vx -= h * vy
+        mx += vx
+        my += vy
+        mz += vz
+        v[p, 0] = vx
+        v[p, 1] = vy
+        v[p, 2] = vz
+    gsum[g, 11] = sxx
+    gsum[g, 12] = syy
+    gsum[g, 13] = szz
+    gsum[g, 14] = sxy
+    gsum[g, 15] = sxz
+    gsum[g, 16] = syz
+    gsum[g, 17] = s4
+    gsum[g, 18] = mx
+    gsum[g, 19] = my
+    gsum[g, 20] = mz
+    mg = (m * end) // nn - (m * base) // nn
+    r0, r1, r2, r3 = _stream(seed, g, 2)
+    u_n = np.uint64(size)
+    u_n1 = np.uint64(max(size - 1, 1))
+    wg = wmax
+    # σ̂·g_shifted = σ̂·(V_i − V_j) − a σ̂_x σ̂_y ≤ |V_i − V_j| + |a|/2: a candidate whose acceptance
+    # level u w_max is above that bound is rejected before σ̂ is drawn
+    ha = 0.5 * abs(a)
+    cxx = 0.0
+    cyy = 0.0
+    czz = 0.0
+    cxy = 0.0
+    cxz = 0.0
+    cyz = 0.0
+    eloss = 0.0
+    dk = 0.0
+    ncoll = 0
+    over = 0
+    if size < 2:
+        mg = 0
+    for _c in range(mg):
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        i = np.int64(((r >> U32) * u_n) >> U32)
+        j = np.int64(((r & MASK32) * u_n1) >> U32)
+        if j >= i:
+            j += 1
+        i += base
+        j += base
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        u = float(r >> U11) * INV53
+        dvx = v[i, 0] - v[j, 0]
+        dvy = v[i, 1] - v[j, 1]
+        dvz = v[i, 2] - v[j, 2]
+        t = u * wg - ha
+        if t > 0.0 and t * t >= dvx * dvx + dvy * dvy + dvz * dvz:
+            continue
+        # uniform unit vector σ̂ (Marsaglia 1972)
+        while True:
+            r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+            u1 = 2.0 * float(r >> U32) * INV32 - 1.0
+            u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
+            ss = u1 * u1 + u2 * u2
+            if ss < 1.0:
+                break
+        rr = 2.0 * math.sqrt(1.0 - ss)
+        kx = u1 * rr
+        ky = u2 * rr
+        kz = 1.0 - 2.0 * ss
+        # g = V_i − V_j − σ a σ̂_y x̂; accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
+        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
+        if x <= 0.0:
+            continue
+        if x > wg:
+            wg = x
+            over += 1
+        elif u * wg > x:
+            continue
+        b = bcoef * x
+        jx = b * kx
+        jy = b * ky
+        jz = b * kz
+        v[i, 0] -= jx
+        v[i, 1] -= jy
+        v[i, 2] -= jz
+        v[j, 0] += jx
+        v[j, 1] += jy
+        v[j, 2] += jz
+        # ΔK = −b σ̂·(V_i − V_j) + b²
+        dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
+        cxx += kx * jx
+        cyy += ky * jy
+        czz += kz * jz
+        cxy += kx * jy
+        cxz += kx * jz
+        cyz += ky * jz
+        eloss += lcoef * x * x
+        ncoll += 1
+    gsum[g, 0] = cxx
+    gsum[g, 1] = cyy
+    gsum[g, 2] = czz
+    gsum[g, 3] = cxy
+    gsum[g, 4] = cxz
+    gsum[g, 5] = cyz
+    gsum[g, 6] = eloss
+    gsum[g, 7] = dk
+    gsum[g, 8] = ncoll
+    gsum[g, 9] = over
+    gsum[g, 10] = wg
+
+
+def workspace(n: int) -> tuple:
+    """Scratch arrays of :func:`run_steps` for ``n`` particles: the buffer the counting sort
+    writes into, the chunk × group counts, the group starts and the per-group sums."""
+    g = max(1, n // GROUP)
+    c = max(1, -(-n // CHUNK))
+    return (np.empty((n, 3)), np.zeros((c, g), np.int64), np.zeros(g + 1, np.int64),
+            np.zeros((g, _GS)))
+
+
+@njit(cache=True, parallel=True)
+def run_steps(v, n_steps, state, prm, acc, rng, work):
     """Advance the DSMC by ``n_steps`` time steps, adding step averages into ``acc``.
+
+    Every :data:`SORT_EVERY` steps the particles are re-sorted into random groups of about
+    :data:`GROUP` (a counting sort), and every step draws the NTC candidate pairs within each
+    group, with the per-particle candidate rate of the whole system: the Enskog operator of a
+    homogeneous state does not care which particles are paired, only how often, and the frequent
+    regrouping keeps them uncorrelated (a pair meets again between two re-sorts with probability
+    ~ ν δt SORT_EVERY/GROUP ≈ 5e-5, the 1/N of a system of GROUP particles).  Each group is
+    streamed and collided while it sits in cache, and chunks and groups run in parallel
+    (``prange``).
+    Every random stream is derived from the master state, the step and the chunk or group
+    number, and partial sums are combined in a fixed order, so the result does not depend on the
+    number of threads.
 
     Parameters
     ----------
     v : ndarray, shape (N, 3)
-        Peculiar velocities, modified in place.  Their total momentum must be zero.
+        Peculiar velocities, modified in place (their order is permuted).  Their total momentum
+        must be zero.
     n_steps : int
     state : ndarray, shape (STATE_SIZE,)
         Scalars carried between calls: [a, w_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
-        bgk_remainder, T].  ``a`` is the shear rate in the current velocity units (divided by the
-        same factor as the velocities when they are renormalised); ``scale``/``shift`` the pending
-        drive correction V → scale (V − shift); ``T`` the temperature after that correction.
+        bgk_remainder, T, steps done].  ``a`` is the shear rate in the current velocity units
+        (divided by the same factor as the velocities when they are renormalised);
+        ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
+        temperature after that correction.
     prm : ndarray, shape (8,)
         Constants [n, chi, alpha, dt_mft, drive, c_f0, fmax_f0, renormalise].  ``dt_mft`` is δt in
         mean free times 1/ν_M, ν_M = 4√π n σ² χ √T (the Enskog collision frequency of a Maxwellian).
     acc : ndarray, shape (ACC_SIZE,)
         Accumulator, see the ``ACC_*`` offsets.
     rng : ndarray of uint64, shape (4,)
-        xoshiro256+ state of the collision sampling (the BGK redraws use Numba's generator).
+        xoshiro256+ master state (the BGK redraws use Numba's generator).
+    work : tuple
+        Scratch arrays from :func:`workspace`.
+
+    Returns the kinetic energy (non-finite if the state broke).
     """
     nn = v.shape[0]
-    u_n = np.uint64(nn)
-    u_n1 = np.uint64(nn - 1)
+    w_buf, cnt, gstart, gsum = work
+    n_chunks = cnt.shape[0]
+    n_groups = cnt.shape[1]
+    u_g = np.uint64(n_groups)
+    par = nn >= PARALLEL_MIN and n_groups > 1
     s0 = rng[0]
     s1 = rng[1]
     s2 = rng[2]
     s3 = rng[3]
-    bi = np.empty(BATCH, np.int64)
-    bj = np.empty(BATCH, np.int64)
-    bk = np.empty((BATCH, 4))
-    touch = 0.0
     n = prm[0]
     chi = prm[1]
     alpha = prm[2]
@@ -207,11 +442,54 @@ def run_steps(v, n_steps, state, prm, acc, rng):
     t_cur = state[8]
     bcoef = 0.5 * (1.0 + alpha)
     lcoef = 0.25 * (1.0 - alpha * alpha)
+    k_now = 0.0
+    if n_groups == 1:
+        gstart[0] = 0
+        gstart[1] = nn
     for _step in range(n_steps):
+        seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
         dt = dt_mft / nu_m
         h = 0.5 * a * dt
-        # --- pending drive correction, streaming in two halves, kinetic sampling between -------
+        # --- a random group for every particle: counted per chunk, the destination offsets
+        # (group-major, chunks in order), and the scatter into the scratch buffer ----------------
+        inp = v
+        if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
+            if par:
+                for c in prange(n_chunks):
+                    _chunk_count(c, nn, seed, u_g, cnt)
+            else:
+                for c in range(n_chunks):
+                    _chunk_count(c, nn, seed, u_g, cnt)
+            o = 0
+            for g in range(n_groups):
+                gstart[g] = o
+                for c in range(n_chunks):
+                    k = cnt[c, g]
+                    cnt[c, g] = o
+                    o += k
+            gstart[n_groups] = o
+            if par:
+                for c in prange(n_chunks):
+                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+            else:
+                for c in range(n_chunks):
+                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+            inp = w_buf
+        # --- the step's m NTC candidates, shared among the groups by size ------------------------
+        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
+        m = int(mreal)
+        rem = mreal - m
+        # --- per group, in cache: pending drive correction, streaming in two halves with the
+        # kinetic sampling between, collisions (back into v) ---------------------------------------
+        if par:
+            for g in prange(n_groups):
+                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
+                            a, bcoef, lcoef)
+        else:
+            for g in range(n_groups):
+                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
+                            a, bcoef, lcoef)
         sxx = 0.0
         syy = 0.0
         szz = 0.0
@@ -222,25 +500,37 @@ def run_steps(v, n_steps, state, prm, acc, rng):
         mx = 0.0
         my = 0.0
         mz = 0.0
-        for p in range(nn):
-            vy = scale * (v[p, 1] - shy)
-            vz = scale * (v[p, 2] - shz)
-            vx = scale * (v[p, 0] - shx) - h * vy
-            sxx += vx * vx
-            syy += vy * vy
-            szz += vz * vz
-            sxy += vx * vy
-            sxz += vx * vz
-            syz += vy * vz
-            q = vx * vx + vy * vy + vz * vz
-            s4 += q * q
-            vx -= h * vy
-            mx += vx
-            my += vy
-            mz += vz
-            v[p, 0] = vx
-            v[p, 1] = vy
-            v[p, 2] = vz
+        cxx = 0.0
+        cyy = 0.0
+        czz = 0.0
+        cxy = 0.0
+        cxz = 0.0
+        cyz = 0.0
+        eloss = 0.0
+        dk = 0.0
+        ncoll = 0.0
+        for g in range(n_groups):
+            cxx += gsum[g, 0]
+            cyy += gsum[g, 1]
+            czz += gsum[g, 2]
+            cxy += gsum[g, 3]
+            cxz += gsum[g, 4]
+            cyz += gsum[g, 5]
+            eloss += gsum[g, 6]
+            dk += gsum[g, 7]
+            ncoll += gsum[g, 8]
+            acc[ACC_OVERMAX] += gsum[g, 9]
+            wmax = max(wmax, gsum[g, 10])
+            sxx += gsum[g, 11]
+            syy += gsum[g, 12]
+            szz += gsum[g, 13]
+            sxy += gsum[g, 14]
+            sxz += gsum[g, 15]
+            syz += gsum[g, 16]
+            s4 += gsum[g, 17]
+            mx += gsum[g, 18]
+            my += gsum[g, 19]
+            mz += gsum[g, 20]
         tt = (sxx + syy + szz) / (3.0 * nn)
         nt = nn * tt
         # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
@@ -255,87 +545,6 @@ def run_steps(v, n_steps, state, prm, acc, rng):
         acc[ACC_LAMBDA] += a / (2.0 * math.pi * n * chi * math.sqrt(tt))
         if a != 0.0:
             acc[ACC_THETA] += tt / (a * a)
-        # --- collisions (NTC) -------------------------------------------------------------------
-        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
-        m = int(mreal)
-        rem = mreal - m
-        cxx = 0.0
-        cyy = 0.0
-        czz = 0.0
-        cxy = 0.0
-        cxz = 0.0
-        cyz = 0.0
-        eloss = 0.0
-        dk = 0.0
-        ncoll = 0
-        n_done = 0
-        while n_done < m:
-            nbatch = min(BATCH, m - n_done)
-            n_done += nbatch
-            # stage 1: draw the candidates and touch their velocities (a software prefetch, so
-            # that the cache misses of a batch overlap instead of following one another)
-            for c in range(nbatch):
-                r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
-                i = np.int64(((r >> U32) * u_n) >> U32)
-                j = np.int64(((r & MASK32) * u_n1) >> U32)
-                if j >= i:
-                    j += 1
-                # uniform unit vector σ̂ (Marsaglia 1972)
-                while True:
-                    r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
-                    u1 = 2.0 * float(r >> U32) * INV32 - 1.0
-                    u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
-                    ss = u1 * u1 + u2 * u2
-                    if ss < 1.0:
-                        break
-                rr = 2.0 * math.sqrt(1.0 - ss)
-                r, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
-                bi[c] = i
-                bj[c] = j
-                bk[c, 0] = u1 * rr
-                bk[c, 1] = u2 * rr
-                bk[c, 2] = 1.0 - 2.0 * ss
-                bk[c, 3] = float(r >> U11) * INV53
-                touch += v[i, 0] + v[j, 0] + v[i, 2] + v[j, 2]
-            # stage 2: acceptance and collision, always from the current velocities
-            for c in range(nbatch):
-                i = bi[c]
-                j = bj[c]
-                kx = bk[c, 0]
-                ky = bk[c, 1]
-                kz = bk[c, 2]
-                dvx = v[i, 0] - v[j, 0]
-                dvy = v[i, 1] - v[j, 1]
-                dvz = v[i, 2] - v[j, 2]
-                # g = V_i − V_j − σ a σ̂_y x̂
-                x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-                if x <= 0.0:
-                    continue
-                if x > wmax:
-                    wmax = x
-                    acc[ACC_OVERMAX] += 1.0
-                elif bk[c, 3] * wmax > x:
-                    continue
-                b = bcoef * x
-                jx = b * kx
-                jy = b * ky
-                jz = b * kz
-                v[i, 0] -= jx
-                v[i, 1] -= jy
-                v[i, 2] -= jz
-                v[j, 0] += jx
-                v[j, 1] += jy
-                v[j, 2] += jz
-                # ΔK = −b σ̂·(V_i − V_j) + b²
-                dk += b * (b - (kx * dvx + ky * dvy + kz * dvz))
-                cxx += kx * jx
-                cyy += ky * jy
-                czz += kz * jz
-                cxy += kx * jy
-                cxz += kx * jz
-                cyz += ky * jz
-                eloss += lcoef * x * x
-                ncoll += 1
         k_before = k_now
         k_now += dk
         # The collisional sums run over a step in which T changes by O(ζδt) (cooling, then the
@@ -362,6 +571,7 @@ def run_steps(v, n_steps, state, prm, acc, rng):
         acc[ACC_NUC] += 2.0 * ncoll / (nn * dt_mft) * rc
         acc[ACC_ZETA] += eloss / (1.5 * nn * t_avg * dt_mft) * rc
         acc[ACC_STEPS] += 1.0
+        state[9] += 1.0
         # --- drive correction for the next pass ---------------------------------------------------
         shx = 0.0
         shy = 0.0
@@ -434,8 +644,7 @@ def run_steps(v, n_steps, state, prm, acc, rng):
     rng[1] = s1
     rng[2] = s2
     rng[3] = s3
-    # keeps the prefetch loads alive; a velocity sum is never NaN unless the state is broken
-    return touch
+    return k_now
 
 
 @njit(cache=True)
