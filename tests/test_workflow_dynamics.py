@@ -3,10 +3,12 @@ on a tiny run (fast) and the physics checks that compare two independent routes 
 from __future__ import annotations
 
 import math
+import shutil
 
 import numpy as np
 import pytest
 
+from hybridshear.sweep.store import Store
 from hybridshear.theory import chi_cs, enskog_self_diffusion, speedy_self_diffusion
 from hybridshear.workflow import dynamics as wf
 
@@ -42,12 +44,59 @@ def test_tiny_run_writes_every_output_and_resumes(tmp_path):
     assert "vacf" in res["analyses"][pts[1].name]
     rows = (tmp_path / "diffusion.csv").read_text().splitlines()
     assert len(rows) == 3 and "D_xx_err" in rows[0]
-    # resumable: nothing is rerun or re-analysed (same trajectory and cache files)
-    stamp = {p.name: (tmp_path / f"{p.name}.h5").stat().st_mtime for p in pts}
+    # every point is one document of the sweep store, holding its analysis
+    store = Store(tmp_path / wf.STORE)
+    assert sorted(store.keys()) == sorted(wf.point_key(p, pr) for p in pts)
+    doc = store.read(wf.point_key(pts[0], pr))
+    assert doc["scene"] == wf.point_scene(pts[0], pr) and doc["diagnostics"]["analysis"]["D"] == a["D"]
+    # resumable: nothing is rerun or re-analysed (same trajectory and store files)
+    traj = tmp_path / wf.TRAJECTORIES
+    stamp = {p.name: (traj / f"{p.name}.h5").stat().st_mtime for p in pts}
+    docs = {k: store.result_path(k).stat().st_mtime for k in store.keys()}
     res2 = wf.run_workflow(tmp_path, pr, pts, progress=False)
     assert res2["runtime"]["cpu_run"] < 1.0
-    assert {p.name: (tmp_path / f"{p.name}.h5").stat().st_mtime for p in pts} == stamp
+    assert {p.name: (traj / f"{p.name}.h5").stat().st_mtime for p in pts} == stamp
+    assert {k: store.result_path(k).stat().st_mtime for k in store.keys()} == docs
     assert res2["analyses"][pts[0].name]["D"] == a["D"]
+    # without the trajectories the store alone redraws everything, with the same numbers
+    shutil.rmtree(traj)
+    csv = (tmp_path / "diffusion.csv").read_text()
+    res3 = wf.run_workflow(tmp_path, pr, pts, run=False, progress=False)
+    assert res3["analyses"][pts[0].name]["D"] == a["D"]
+    assert (tmp_path / "diffusion.csv").read_text() == csv
+
+
+def test_migrated_points_keep_the_csv_numbers(tmp_path):
+    """A point moved from an old diffusion.csv into the store writes the same CSV row back."""
+    from hybridshear.workflow.dynamics_migrate import migrate
+    pr = _tiny_protocol(wf)
+    pts = [wf.Point(0.45, 0.9, 1.0, n=108, frames=60, figs=("fig07",)),
+           wf.Point(0.20, 1.0, -1.0, n=108, shear_rate=0.0, kind="fine", figs=("fig13",))]
+    wf.run_workflow(tmp_path / "run", pr, pts, progress=False)
+    old = tmp_path / "old"
+    old.mkdir()
+    for f in ("diffusion.csv", "checks.json"):
+        shutil.copy(tmp_path / "run" / f, old / f)
+    done = migrate(Store(old / wf.STORE), old / "diffusion.csv", old / "checks.json", pr, pts,
+                   "test")
+    assert sorted(done) == sorted(p.name for p in pts)
+    res = wf.run_workflow(old, pr, pts, run=False, progress=False)
+    assert (old / "diffusion.csv").read_text() == (tmp_path / "run" / "diffusion.csv").read_text()
+    assert all(a.get("migrated_from") == "test" for a in res["analyses"].values())
+    assert migrate(Store(old / wf.STORE), old / "diffusion.csv", old / "checks.json", pr, pts,
+                   "test") == []
+
+
+def test_curve_figure_of_migrated_points_is_kept(tmp_path):
+    """A curve figure whose points are there only without their curves is not redrawn."""
+    from hybridshear.workflow.dynamics_figures import make_figures
+    p = wf.Point(0.20, 1.0, -1.0, shear_rate=0.0, kind="fine", figs=("fig13",))
+    A = {p.name: {"point": {**p.__dict__}, "name": p.name, "status": "ok", "T": 1.0,
+                  "migrated_from": "test", "green_kubo_iso": 0.3, "green_kubo_iso_err": 0.01}}
+    (tmp_path / "fig13_vacf_elastic.png").write_bytes(b"kept")
+    written, kept = make_figures(A, tmp_path)
+    assert kept == ["fig13_vacf_elastic.png"] and "fig06_diffusion.png" in written
+    assert (tmp_path / "fig13_vacf_elastic.png").read_bytes() == b"kept"
 
 
 def test_enskog_and_speedy_formulas():

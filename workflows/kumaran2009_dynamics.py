@@ -37,8 +37,13 @@ family and short VACF runs — a few minutes with the same outputs (short-run es
 
 The runs, the analysis, the checks, the figures and the report are library code
 (:mod:`hybridshear.workflow.dynamics`); this script declares the protocol and the points.
-Resumable: a point whose trajectory and result document exist is not rerun; its analysis is cached
-in ``NAME.analysis.json``.  ``--no-run`` draws the figures from the points already written.
+Every point runs through the sweep store ``OUT/store`` (one result document per point, keyed by
+the hash of its scene and trajectory protocol, computed under the store's lock): both stages and
+the analysis are one point, and the stored document holds the analysis (D, F_s, the sampled
+curves), so a rerun skips finished points and ``--no-run`` redraws everything from the store;
+the trajectories (``OUT/trajectories``, not committed) are needed only to re-analyse.
+``--migrate`` moved the points of the earlier per-point cache into the store from the
+``diffusion.csv`` and ``checks.json`` it left (:mod:`hybridshear.workflow.dynamics_migrate`).
 
 Physics checks (``checks.json``, :func:`hybridshear.workflow.dynamics.run_checks`; asserted by
 ``tests/test_workflow_dynamics.py``):
@@ -54,7 +59,8 @@ Physics checks (``checks.json``, :func:`hybridshear.workflow.dynamics.run_checks
   N ≈ 500 (Sigurgeirsson & Heyes 2003), D/D0 = (1/n)(1 − n/1.09)[1 + n²(0.4 − 0.83 n²)],
   D0 = (3/8)√(T/πm); and D from the MSD against the Green–Kubo integral of the VACF.
 
-Usage: ``python workflows/kumaran2009_dynamics.py [OUT] [--quick] [--no-run] [--only FIGS]``
+Usage: ``python workflows/kumaran2009_dynamics.py [OUT] [--quick] [--no-run] [--only FIGS]
+[--migrate SOURCE]``
 (OUT defaults to ``workflows/results/kumaran2009_dynamics``, with ``--quick`` its ``quick/``).
 """
 from __future__ import annotations
@@ -67,12 +73,16 @@ from pathlib import Path
 from typing import Any
 
 from hybridshear.io.result import cpu_seconds
-from hybridshear.workflow.dynamics import D_FAMILIES, Point, run_workflow
+from hybridshear.sweep.store import Store
+from hybridshear.workflow.dynamics import D_FAMILIES, STORE, Point, run_workflow
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "kumaran2009_dynamics"
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
+#: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58, N = 256): a seed whose box orders
+#: (workflows/kumaran2009_ordering.py; seed 1, the protocol's, stays random: Q6 = 0.03)
+FIG05_SEED = None
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
 
@@ -109,7 +119,8 @@ def points_of(pr: dict[str, Any]) -> list[Point]:
     fi, fd, ff = pr["isf_frames"], pr["d_frames"], 0
     # fig 5: smooth e_n = 0.9, φ = 0.58, N = 256 and 500
     for n in (256, 500):
-        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",)))
+        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",),
+                  seed=FIG05_SEED if n == 256 else None))
     # figs 10–12: rough e_n = 0.9 sheared, elastic rough at equilibrium
     add(Point(0.57, 0.9, 1.0, frames=fi, figs=("fig10", "fig11", "fig12")))
     for phi in (0.55, 0.50):
@@ -149,11 +160,22 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None,
                     help="comma-separated figure tags (fig05,fig08,enskog,…): run only their points")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--migrate", metavar="SOURCE", default=None,
+                    help="move the points of OUT/diffusion.csv + checks.json (the old per-point "
+                         "cache, SOURCE naming its commit) into OUT/store, then stop")
     ns = ap.parse_args(argv)
     if ns.out is None:
         ns.out = str(DEFAULT_OUT / "quick" if ns.quick else DEFAULT_OUT)
     pr = protocol(ns.quick)
     pts = points_of(pr)
+    if ns.migrate:
+        from hybridshear.workflow.dynamics_migrate import migrate
+        out = Path(ns.out)
+        done = migrate(Store(out / STORE), out / "diffusion.csv", out / "checks.json", pr,
+                       pts + [Point(0.58, 0.9, -1.0, n=256, frames=pr["isf_frames"],
+                                    figs=("fig05",))], ns.migrate)
+        print(f"{len(done)} points migrated into {out / STORE}")
+        return 0
     if ns.only:
         tags = {s.strip() for s in ns.only.split(",") if s.strip()}
         pts = [p for p in pts if tags & set(p.figs)]

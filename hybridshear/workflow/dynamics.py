@@ -4,10 +4,14 @@ The library side of ``workflows/kumaran2009_dynamics.py`` (which declares the po
 and the report):
 
 * :class:`Point` — one trajectory (state point, kind "D" for MSD + F_s or "fine" for the VACF, the
-  figures it feeds); :func:`run_point` — equilibrate, then write the production trajectory
-  ``NAME.h5`` and its result document ``NAME.json`` (resumable: a finished point is not rerun);
-* :func:`analyse_point` — :mod:`hybridshear.analysis` (``msd``, ``isf``, ``vacf``) on one
-  trajectory, cached in ``NAME.analysis.json``;
+  figures it feeds); :func:`point_scene` — its identity in the sweep store (the EDMD scene plus
+  the trajectory protocol, hashed by :func:`hybridshear.sweep.scene_hash`);
+* :func:`run_point` — one point of the store, both stages: equilibrate, write the production
+  trajectory ``trajectories/NAME.h5``, analyse it and store the result document with its analysis
+  (``diagnostics.analysis``) under the store's lock (resumable: a stored point is not rerun);
+* :func:`analyse_point` — the stored analysis (re-made from the trajectory when the analysis
+  version changed and the trajectory is at hand); :mod:`hybridshear.analysis` (``msd``, ``isf``,
+  ``vacf``) does the work;
 * :func:`check_isf_vs_msd`, :func:`check_advection`, :func:`check_enskog` — two independent
   routes to one number each (D from the MSD and from F_s; |F_s(k_x)| against advection; D against
   Enskog/Speedy and Green–Kubo), collected by :func:`run_checks`;
@@ -15,6 +19,7 @@ and the report):
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -26,12 +31,16 @@ from typing import Any
 import numpy as np
 
 from hybridshear.edmd.scene import Scene
-from hybridshear.io.result import cpu_seconds, read_result, write_result
+from hybridshear.io.result import cpu_seconds
 from hybridshear.io.trajectory import open_trajectory
+from hybridshear.sweep.store import Store, scene_hash
 from hybridshear.theory import enskog_self_diffusion, speedy_self_diffusion
 from hybridshear.workflow.protocol import run_points
 
-#: bump when the cached analysis changes meaning
+#: the sweep store (one result document per point, with its analysis) and the trajectories,
+#: inside the output folder
+STORE, TRAJECTORIES = "store", "trajectories"
+#: bump when the stored analysis changes meaning
 ANALYSIS_VERSION = 4
 #: older cache versions still valid for points that do not draw F_s(k_x) (fig. 11): version 3
 #: predates the per-origin reference of the flow-direction F_s (hybridshear.analysis.isf)
@@ -62,11 +71,14 @@ class Point:
     kind: str = "D"
     frames: int = 1000
     figs: tuple[str, ...] = ()
+    #: the seed of the run (None: the protocol's)
+    seed: int | None = None
 
     @property
     def name(self) -> str:
         g = "g1" if self.shear_rate > 0 else "eq"
-        return (f"{self.kind}_phi{self.phi:.3f}_en{self.e_n:.2f}_et{self.e_t:+.2f}_N{self.n}_{g}"
+        s = "" if self.seed is None else f"_s{self.seed}"
+        return (f"{self.kind}_phi{self.phi:.3f}_en{self.e_n:.2f}_et{self.e_t:+.2f}_N{self.n}_{g}{s}"
                 .replace("+", "p").replace("-", "m"))
 
     @property
@@ -79,18 +91,58 @@ class Point:
 
 def _scene(p: Point, pr: dict[str, Any], **run) -> Scene:
     return Scene(phi=p.phi, e_n=p.e_n, e_t=p.e_t, n_particles=p.n, shear_rate=p.shear_rate,
-                 seed=pr["seed"], **run)
+                 seed=pr["seed"] if p.seed is None else p.seed, **run)
 
 
-def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -> dict:
-    """Equilibrate, then write the production trajectory ``NAME.h5`` and ``NAME.json``.
+def point_scene(p: Point, pr: dict[str, Any]) -> dict[str, Any]:
+    """The store identity of a point: its EDMD scene (the protocol's run lengths) and the
+    trajectory protocol (frames, or the VACF windows); the figures it feeds are not part of it."""
+    d = _scene(p, pr, equilibrate=pr["equilibrate"], produce=pr["produce"],
+               n_blocks=pr["n_blocks"]).to_dict()
+    d.update(workflow="kumaran2009_dynamics", kind=p.kind)
+    if p.kind == "D":
+        d.update(frames=p.frames, min_span=pr["min_span"])
+    else:
+        d.update(vacf_windows=pr["vacf_windows"],
+                 vacf_lag=pr["vacf_lag"]["sheared" if p.shear_rate > 0 else "eq"],
+                 vacf_window_max=pr.get("vacf_window_max"))
+    return d
 
-    Skips the point when both files exist (resumable); the trajectory is written under a
-    temporary name and renamed once complete.
+
+def point_key(p: Point, pr: dict[str, Any]) -> str:
+    """The point's key in the sweep store."""
+    return scene_hash(point_scene(p, pr))
+
+
+def run_point(p: Point, pr: dict[str, Any], store: Store, traj: Path,
+              progress: bool = False) -> dict | None:
+    """Compute one point into the store unless it is there: both stages, then the analysis.
+
+    Under the store's lock of the point (a second process skips it: returns None); the
+    trajectory ``traj/NAME.h5`` is written under a temporary name and renamed once complete.
+    Returns the stored result document.
     """
-    h5, js = out / f"{p.name}.h5", out / f"{p.name}.json"
-    if js.exists() and (h5.exists() or read_result(js)["status"] != "ok"):
-        return read_result(js)
+    key = point_key(p, pr)
+    with store.lock(key) as mine:
+        if not mine:
+            return None
+        doc = store.read(key)
+        if doc is None:
+            traj.mkdir(parents=True, exist_ok=True)
+            h5 = traj / f"{p.name}.h5"
+            doc = _two_stages(p, pr, h5, progress)
+            doc["diagnostics"]["stage_scene"] = doc["scene"]
+            doc["scene"] = point_scene(p, pr)
+            if doc["status"] != "failed":
+                doc["diagnostics"]["analysis"] = _analyse(p, doc, h5)
+            store.write(key, doc)
+        with contextlib.suppress(FileNotFoundError):
+            store.lock_path(key).unlink()
+    return doc
+
+
+def _two_stages(p: Point, pr: dict[str, Any], h5: Path, progress: bool) -> dict:
+    """Equilibrate, then write the production trajectory ``h5``; the production's document."""
     c0 = cpu_seconds()
     eq_len = pr["equilibrate"]
     tail = max(2.0, 0.05 * eq_len)  # the last 5 %: collision rate and T for the frame spacing
@@ -100,7 +152,6 @@ def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -
     eq = sim.run(progress=progress)
     if eq["status"] == "failed":  # the melt's own checks may warn (it is not a steady state yet)
         eq["diagnostics"]["stage"] = "equilibration"
-        write_result(js, eq)
         return eq
     rate = float(eq["observables"]["collision_rate"])     # per particle per unit time
     unit = 1.0 / p.shear_rate if p.shear_rate > 0 else 1.0  # 1/γ̇, or d/√T at T = 1
@@ -139,7 +190,6 @@ def run_point(p: Point, pr: dict[str, Any], out: Path, progress: bool = False) -
     doc["diagnostics"]["figures"] = list(p.figs)
     doc["cost"]["cpu_s_total"] = cpu_seconds() - c0
     os.replace(tmp, h5)
-    write_result(js, doc)
     return doc
 
 
@@ -188,25 +238,34 @@ def _analyses(h5: Path, what: tuple[str, ...], *, start: int | None = None,
         meta.close()
 
 
-def analyse_point(p: Point, out: Path) -> dict[str, Any] | None:
-    """Analyse one trajectory (cached in ``NAME.analysis.json``); None if not run or failed."""
-    h5, js, cache = (out / f"{p.name}.h5", out / f"{p.name}.json",
-                     out / f"{p.name}.analysis.json")
-    if not (h5.exists() and js.exists()):
+def analyse_point(p: Point, pr: dict[str, Any], store: Store,
+                  traj: Path) -> dict[str, Any] | None:
+    """The analysis of one stored point (None if not run); re-made from the trajectory and
+    stored again when its version is stale and the trajectory is at hand."""
+    key = point_key(p, pr)
+    doc = store.read(key)
+    if doc is None:
         return None
-    doc = read_result(js)
     if doc["status"] == "failed":
-        return {"point": asdict(p), "status": doc["status"], "reason": doc.get("reason")}
-    if cache.exists():
-        a = json.loads(cache.read_text())
-        v = a.get("version")
-        if (v == ANALYSIS_VERSION or (v in _COMPATIBLE and _COMPATIBLE[v](p))) \
-                and a.get("mtime") == h5.stat().st_mtime:
-            return a
+        return {"point": asdict(p), "name": p.name, "status": "failed",
+                "reason": doc.get("reason")}
+    a = doc["diagnostics"].get("analysis")
+    v = None if a is None else a.get("version")
+    h5 = traj / f"{p.name}.h5"
+    if v != ANALYSIS_VERSION and not (v in _COMPATIBLE and _COMPATIBLE[v](p)) and h5.exists():
+        a = doc["diagnostics"]["analysis"] = _analyse(p, doc, h5)
+        store.write(key, doc)
+    if a is None:
+        return None
+    return {**a, "point": asdict(p), "name": p.name}  # the figures it feeds are today's
+
+
+def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
+    """MSD + F_s ("D") or the windowed VACF ("fine") of one trajectory, with the run's
+    observables; curves sampled (:func:`_sample`) for the figures."""
     c0 = cpu_seconds()
     obs, err = doc["observables"], doc["errors"]
-    a: dict[str, Any] = {"version": ANALYSIS_VERSION, "mtime": h5.stat().st_mtime,
-                         "point": asdict(p), "name": p.name,
+    a: dict[str, Any] = {"version": ANALYSIS_VERSION, "point": asdict(p), "name": p.name,
                          # a warning point is analysed and listed, but the tables, figures and
                          # checks use only the ok ones (its failed checks are named)
                          "status": doc["status"], "failed_checks": [
@@ -281,7 +340,6 @@ def analyse_point(p: Point, out: Path) -> dict[str, Any] | None:
                                for k, v in gk.items()}
         a["frame_dt"] = float(doc["diagnostics"]["frame_dt"])
     a["cpu_s_analysis"] = cpu_seconds() - c0
-    cache.write_text(json.dumps(a))
     return a
 
 
@@ -346,12 +404,35 @@ def check_enskog(a: dict, b: dict | None, n_sigma: float = 3.0, model: float = 0
            "n_sigma_speedy": abs(D - DS) / dD,
            "ok_speedy": bool(abs(D - DS) <= n_sigma * dD + model * DS)}
     if b is not None:
-        gk = float(np.mean([b["green_kubo"][k] for k in ("xx", "yy", "zz")]))
-        gke = float(math.sqrt(sum(b["green_kubo_err"][k] ** 2 for k in ("xx", "yy", "zz"))) / 3)
+        gk, gke = green_kubo_iso(b)
         out.update(D_green_kubo=gk, D_green_kubo_err=gke,
                    n_sigma_gk=abs(gk - D) / math.hypot(gke, dD),
                    ok_gk=bool(abs(gk - D) <= n_sigma * math.hypot(gke, dD)))
     return out
+
+
+def green_kubo_iso(b: dict) -> tuple[float, float]:
+    """The isotropic Green–Kubo D of a VACF analysis (mean of xx, yy, zz) and its error; a point
+    migrated from ``diffusion.csv`` carries only these two numbers."""
+    if "green_kubo" not in b:
+        return b["green_kubo_iso"], b["green_kubo_iso_err"]
+    return (float(np.mean([b["green_kubo"][k] for k in ("xx", "yy", "zz")])),
+            float(math.sqrt(sum(b["green_kubo_err"][k] ** 2 for k in ("xx", "yy", "zz"))) / 3))
+
+
+def lookup(A: dict[str, dict], phi: float, e_n: float, e_t: float, n: int = 500,
+           shear: float = 1.0, kind: str = "D", *, need: str | None = None,
+           fig: str | None = None) -> dict | None:
+    """The ok analysis of a state point in ``A``, or None; with ``need``, only one that holds
+    that curve (a migrated point has none); of several seeds, the one feeding ``fig`` (else the
+    protocol's seed)."""
+    hits = [a for a in A.values() if a.get("status") == "ok" and (need is None or need in a)
+            and a["point"]["kind"] == kind and a["point"]["n"] == n
+            and abs(a["point"]["phi"] - phi) < 1e-9 and a["point"]["e_n"] == e_n
+            and a["point"]["e_t"] == e_t and a["point"]["shear_rate"] == shear]
+    hits.sort(key=lambda a: (fig not in a["point"]["figs"],
+                             a["point"].get("seed") is not None))
+    return hits[0] if hits else None
 
 
 def family(A: dict[str, dict], e_n: float, e_t: float, shear: float = 1.0) -> list[dict]:
@@ -392,10 +473,8 @@ def write_csv(A: dict[str, dict], path: Path) -> None:
                     for d in ("y", "z"):
                         row[f"D_isf_{d}{d}"] = a["isf_D"].get(f"k{d}1")
                         row[f"D_isf_{d}{d}_err"] = a["isf_D_err"].get(f"k{d}1")
-                if "green_kubo" in a:
-                    row["D_green_kubo_iso"] = float(np.mean(list(a["green_kubo"].values())))
-                    row["D_green_kubo_iso_err"] = float(math.sqrt(sum(
-                        v ** 2 for v in a["green_kubo_err"].values())) / 3)
+                if "green_kubo" in a or "green_kubo_iso" in a:
+                    row["D_green_kubo_iso"], row["D_green_kubo_iso_err"] = green_kubo_iso(a)
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
@@ -461,14 +540,16 @@ def run_workflow(out: Path, pr: dict[str, Any], points: list[Point], *, run: boo
     out.mkdir(parents=True, exist_ok=True)
     gi = out / ".gitignore"
     if not gi.exists():
-        gi.write_text("# trajectories and per-point documents are large: regenerate them\n"
-                      "*.h5\n*.h5.part\n*.json\n!checks.json\n")
-    A, runtime = run_points(points, (lambda p: run_point(p, pr, out)) if run else None,
-                            lambda p: analyse_point(p, out), desc="kumaran2009 dynamics",
-                            progress=progress)
+        gi.write_text("# the trajectories are large: regenerate them (the store keeps the analyses)\n"
+                      "trajectories/\n")
+    store, traj = Store(out / STORE), out / TRAJECTORIES
+    A, runtime = run_points(points,
+                            (lambda p: run_point(p, pr, store, traj)) if run else None,
+                            lambda p: analyse_point(p, pr, store, traj),
+                            desc="kumaran2009 dynamics", progress=progress)
     checks = run_checks(A)
     (out / "checks.json").write_text(json.dumps(checks, indent=1, default=float))
-    make_figures(A, out)
+    skipped = make_figures(A, out)[1]
     write_csv(A, out / "diffusion.csv")
-    write_report(A, checks, out, pr, runtime, planned=points)
-    return {"analyses": A, "checks": checks, "runtime": runtime}
+    write_report(A, checks, out, pr, runtime, planned=points, not_redrawn=skipped)
+    return {"analyses": A, "checks": checks, "runtime": runtime, "not_redrawn": skipped}

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridshear.workflow.dynamics import D_FAMILIES, Point, family as _family
+from hybridshear.workflow.dynamics import D_FAMILIES, family as _family, lookup
 
 _EN_MARK = {0.95: "D", 0.8: "^", 0.6: "o", 1.0: "x", 0.9: "v"}
 
@@ -28,7 +28,7 @@ def _plt():
 
 def _fig05_msd(get, A, ax) -> None:
     for n, col in ((256, "C0"), (500, "C3")):
-        a = get(0.58, 0.9, -1.0, n=n)
+        a = get(0.58, 0.9, -1.0, n=n, fig="fig05")
         if a is None:
             continue
         t = np.array(a["msd"]["time"])
@@ -202,37 +202,50 @@ def _fig14_vacf(get, A, axs) -> None:
     axs[0].figure.suptitle("Fig. 14: e_n=0.9, e_t=1, sheared")
 
 
-#: every figure: file name, the function drawing it on its axes, the figure size, the panels
+#: every figure: file name, the function drawing it on its axes, the figure size, the panels,
+#: the curve its points must hold (None: the scalars every point has)
 FIGURES = [
-    ("fig05_msd.png", _fig05_msd, (5.5, 4.5), 1),
-    ("fig06_diffusion.png", _fig06_diffusion, (5.5, 4.5), 1),
-    ("fig07_dxx_strain.png", partial(_fig_dxx, scaled=False), (5.5, 4.5), 1),
-    ("fig08_dxx_temperature.png", partial(_fig_dxx, scaled=True), (5.5, 4.5), 1),
-    ("fig10_fs_equilibrium.png", _fig10_fs_equilibrium, (5.5, 4.5), 1),
-    ("fig11_fs_flow.png", _fig11_fs_flow, (5.5, 4.5), 1),
-    ("fig12_fs_gradient_vorticity.png", _fig12_fs_gradient_vorticity, (5.5, 4.5), 1),
-    ("fig13_vacf_elastic.png", _fig13_vacf_elastic, (5.5, 4.5), 1),
-    ("fig14_vacf.png", _fig14_vacf, (10, 4.3), 2),
+    ("fig05_msd.png", _fig05_msd, (5.5, 4.5), 1, "msd"),
+    ("fig06_diffusion.png", _fig06_diffusion, (5.5, 4.5), 1, None),
+    ("fig07_dxx_strain.png", partial(_fig_dxx, scaled=False), (5.5, 4.5), 1, None),
+    ("fig08_dxx_temperature.png", partial(_fig_dxx, scaled=True), (5.5, 4.5), 1, None),
+    ("fig10_fs_equilibrium.png", _fig10_fs_equilibrium, (5.5, 4.5), 1, "isf"),
+    ("fig11_fs_flow.png", _fig11_fs_flow, (5.5, 4.5), 1, "isf"),
+    ("fig12_fs_gradient_vorticity.png", _fig12_fs_gradient_vorticity, (5.5, 4.5), 1, "isf"),
+    ("fig13_vacf_elastic.png", _fig13_vacf_elastic, (5.5, 4.5), 1, "vacf"),
+    ("fig14_vacf.png", _fig14_vacf, (10, 4.3), 2, "vacf"),
 ]
 
 
-def make_figures(A: dict[str, dict], out: Path, names=None) -> list[str]:
+def make_figures(A: dict[str, dict], out: Path, names=None) -> tuple[list[str], list[str]]:
     """Draw the figures of :data:`FIGURES` (all, or those named in ``names``) from the analysed
-    points in ``A`` (name → analysis) into ``out``; missing points are absent from the plots."""
+    points in ``A`` (name → analysis) into ``out``; missing points are absent from the plots.
+
+    A curve figure none of whose points holds its curve, though some of them are there (points
+    migrated from ``diffusion.csv`` keep only the scalars), is not redrawn: the file already there
+    stays.  Returns the names (written, not redrawn).
+    """
     plt = _plt()
-
-    def get(phi, e_n, e_t, n=500, shear=1.0, kind="D"):
-        a = A.get(Point(phi, e_n, e_t, n=n, shear_rate=shear, kind=kind).name)
-        return a if a and a.get("status") == "ok" else None
-
-    written = []
-    for fname, draw, size, panels in FIGURES:
+    written, skipped = [], []
+    for fname, draw, size, panels, need in FIGURES:
         if names is not None and fname not in names:
             continue
+        drawn, bare = [], []
+
+        def get(phi, e_n, e_t, n=500, shear=1.0, kind="D", fig=None, _need=need):
+            a = lookup(A, phi, e_n, e_t, n, shear, kind, need=_need, fig=fig)
+            drawn.append(a is not None)
+            bare.append(a is None and lookup(A, phi, e_n, e_t, n, shear, kind) is not None)
+            return a
+
         fig, ax = plt.subplots(1, panels, figsize=size)
         draw(get, A, ax)
+        if need is not None and not any(drawn) and any(bare):
+            plt.close(fig)
+            skipped.append(fname)
+            continue
         fig.tight_layout()
         fig.savefig(out / fname, dpi=110)
         plt.close(fig)
         written.append(fname)
-    return written
+    return written, skipped

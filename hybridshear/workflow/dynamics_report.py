@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridshear.workflow.dynamics import D_FAMILIES, PAPER_K, Point, family as _family
+from hybridshear.workflow.dynamics import D_FAMILIES, PAPER_K, Point, family as _family, lookup
 
 def _fmt(v, e=None, nd=4):
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
@@ -28,7 +28,7 @@ def _tail_slope(t: np.ndarray, psi: np.ndarray, err: np.ndarray, t0: float,
 
 
 def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime: dict,
-                 planned: list[Point] | None = None) -> None:
+                 planned: list[Point] | None = None, not_redrawn: list[str] = ()) -> None:
     ok = [a for a in A.values() if a.get("status") == "ok"]
     failed = [a for a in A.values() if a.get("status") != "ok"]
     missing = [p for p in (planned or []) if p.name not in A]
@@ -55,9 +55,18 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
                                             f"e_n={a['point']['e_n']} e_t={a['point']['e_t']}: "
                                             f"{a.get('reason')}" for a in failed), ""]
 
-    def get(phi, e_n, e_t, n=500, shear=1.0, kind="D"):
-        a = A.get(Point(phi, e_n, e_t, n=n, shear_rate=shear, kind=kind).name)
-        return a if a and a.get("status") == "ok" else None
+    migrated = [a for a in ok if a.get("migrated_from")]
+    if migrated:
+        L += [f"{len(migrated)} points were migrated from the `diffusion.csv` and `checks.json` of "
+              f"the earlier per-point cache ({migrated[0]['migrated_from']}): their scalars (T, ν, "
+              "Q6, D, D from F_s, Green–Kubo D) are the stored numbers, not recomputed; their curves "
+              "were never kept, so the curve figures and numbers below use only the points run "
+              "through the store." + (f"  Not redrawn for want of curves (the committed file "
+                                      f"stays): {', '.join(not_redrawn)}." if not_redrawn else ""),
+              ""]
+
+    def get(phi, e_n, e_t, n=500, shear=1.0, kind="D", need=None, fig=None):
+        return lookup(A, phi, e_n, e_t, n, shear, kind, need=need, fig=fig)
 
     # fig 5
     L += ["## Fig. 5 — MSD, smooth e_n = 0.9, φ = 0.58 (`fig05_msd.png`)", "",
@@ -65,15 +74,19 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
           "and every MSD grows ∝ t.", "",
           "| N | Q6 | q6 | D_xx | D_yy | D_zz | local slope of ⟨Δy²⟩ (tγ̇ 1→10) |", "|---|---|---|---|---|---|---|"]
     for n in (256, 500):
-        a = get(0.58, 0.9, -1.0, n=n)
+        a = get(0.58, 0.9, -1.0, n=n, fig="fig05")
         if a is None:
             continue
-        t, y = np.array(a["msd"]["time"]), np.array(a["msd"]["yy"])
-        sel = (t >= 1) & (t <= 10)
-        slope = (np.polyfit(np.log(t[sel]), np.log(y[sel]), 1)[0] if sel.sum() > 2 else math.nan)
-        L.append(f"| {n} | {_fmt(a['Q6'], a['Q6_err'], 3)} | {_fmt(a['q6'], a['q6_err'], 3)} | "
+        slope = math.nan
+        if "msd" in a:
+            t, y = np.array(a["msd"]["time"]), np.array(a["msd"]["yy"])
+            sel = (t >= 1) & (t <= 10)
+            slope = (np.polyfit(np.log(t[sel]), np.log(y[sel]), 1)[0] if sel.sum() > 2
+                     else math.nan)
+        seed = a["point"].get("seed") or pr["seed"]
+        L.append(f"| {n} (seed {seed}) | {_fmt(a['Q6'], a['Q6_err'], 3)} | {_fmt(a['q6'], a['q6_err'], 3)} | "
                  f"{_fmt(a['D']['xx'], a['D_err']['xx'])} | {_fmt(a['D']['yy'], a['D_err']['yy'])}"
-                 f" | {_fmt(a['D']['zz'], a['D_err']['zz'])} | {slope:.3f} |")
+                 f" | {_fmt(a['D']['zz'], a['D_err']['zz'])} | {_fmt(slope, nd=3)} |")
     # figs 6-8
     L += ["", "## Figs 6–8 — diffusion coefficients (`fig06_diffusion.png`, `fig07_dxx_strain.png`, "
           "`fig08_dxx_temperature.png`, `diffusion.csv`)", "",
@@ -140,7 +153,8 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
               f"{2 * len(common)} pairs."]
     # figs 10-12
     L += ["", "## Figs 10–12 — self intermediate scattering function", ""]
-    a45, a50, a57 = get(0.45, 1.0, 1.0, shear=0.0), get(0.50, 1.0, 1.0, shear=0.0), get(0.57, 0.9, 1.0)
+    a45, a50, a57 = (get(0.45, 1.0, 1.0, shear=0.0, need="isf"),
+                     get(0.50, 1.0, 1.0, shear=0.0, need="isf"), get(0.57, 0.9, 1.0, need="isf"))
     L += ["`fig10_fs_equilibrium.png`. Paper: elastic φ = 0.45 decays exponentially, φ = 0.50 does "
           "not decay (ordered, caged); the sheared e_n = 0.9 fluid at φ = 0.57 decays (diffusive, "
           "no caging).", ""]
@@ -182,7 +196,7 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
     # figs 13-14
     L += ["", "## Figs 13–14 — velocity autocorrelation", ""]
     for phi in (0.2, 0.45, 0.5, 0.55):
-        a = get(phi, 1.0, -1.0, shear=0.0, kind="fine")
+        a = get(phi, 1.0, -1.0, shear=0.0, kind="fine", need="vacf")
         if a is None:
             continue
         t = np.array(a["vacf"]["time"]) * math.sqrt(a["T"])
@@ -200,7 +214,7 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
     L.append("Paper (fig. 14): the sheared VACF is nearly isotropic and decorrelates within 1/γ̇; "
              "no repeated sign changes.")
     for phi in (0.45, 0.5, 0.55):
-        a = get(phi, 0.9, 1.0, kind="fine")
+        a = get(phi, 0.9, 1.0, kind="fine", need="vacf")
         if a is None:
             continue
         t = np.array(a["vacf"]["time"])
