@@ -25,7 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from hybridshear.dsmc.scene import DSMCScene
+from hybridshear.edmd import operations as ops
+from hybridshear.edmd.triggers import Periodic
 from hybridshear.io.rows import write_rows
+from hybridshear.scene import Scene
 from hybridshear.sweep.point import run_point
 from hybridshear.sweep.store import Store, scene_hash
 from hybridshear.theory import sonine_c
@@ -35,6 +38,10 @@ from hybridshear.workflow.protocol import workflow_arguments
 ALPHAS = (0.95, 0.9, 0.8, 0.7, 0.6)
 DT_CHECK = {0.8: (0.1, 0.02), 0.7: (0.1, 0.02)}
 PHI = 0.1
+#: EDMD HCS: independent seeds per α (the error is their scatter and the block errors)
+EDMD_SEEDS = (1, 2, 3)
+#: EDMD at α = 0.7 beside the main φ = 0.1, N = 500 points: density and box size, seed 3
+EDMD_CHECK = ((0.02, 500), (0.05, 500), (0.2, 500), (0.1, 256), (0.1, 2048))
 
 
 def scenes(quick: bool) -> list[DSMCScene]:
@@ -49,14 +56,81 @@ def scenes(quick: bool) -> list[DSMCScene]:
     return out
 
 
-def run(store: Store, sc: DSMCScene) -> dict:
+def edmd_scenes(quick: bool, alpha: float | None = None,
+                check: bool = False) -> list[Scene]:
+    """EDMD HCS (rescaled homogeneous cooling): every α × seed at φ = 0.1, N = 500, or (check)
+    the α = 0.7 density / box-size points."""
+    n, prod = (108, 400.0) if quick else (500, 8000.0)
+    run = dict(shear_rate=0.0, equilibrate=50.0, produce=prod, n_blocks=20)
+    if check:
+        return [Scene(phi=phi, e_n=0.7, n_particles=(n if quick else nn), seed=3, **run)
+                for phi, nn in EDMD_CHECK]
+    return [Scene(phi=PHI, e_n=a, n_particles=n, seed=s, **run)
+            for a in (ALPHAS if alpha is None else (alpha,)) for s in EDMD_SEEDS]
+
+
+def run(store: Store, sc) -> dict:
     d = sc.to_dict()
-    s = run_point("dsmc", d, str(store.root))
+    s = run_point(d["method"], d, str(store.root))
     doc = store.read(scene_hash(d))
-    print(f"  alpha={sc.e_n:.2f} dt={sc.dt:g}: {s['outcome']} c = "
+    what = (f"phi={sc.phi:g} N={sc.n_particles} seed={sc.seed}" if d["method"] == "edmd"
+            else f"dt={sc.dt:g}")
+    print(f"  {d['method']} alpha={sc.e_n:.2f} {what}: {s['outcome']} c = "
           f"{doc['observables']['cumulant']:+.5f} ± {doc['errors']['cumulant']:.5f} "
           f"[{doc['cost']['cpu_s']:.0f} cpu s]", flush=True)
     return doc
+
+
+class Inhomogeneity(ops.Writer):
+    """Every 5 collisions per particle: the velocity cumulant of the whole box and of the
+    velocities taken relative to their cell (m³ cells): mean flow removed and scaled by the cell's
+    temperature, plus the flow's share of the kinetic energy and the spread of the cell
+    temperatures.  A mixture of Maxwellians of different temperatures T_c has c = Var(T_c)/⟨T⟩²
+    > 0, so spatial temperature (and flow) fluctuations raise the box cumulant above the local
+    one."""
+
+    def __init__(self, cells: tuple[int, ...] = (2, 3)) -> None:
+        super().__init__(Periodic(collisions=5.0))
+        self.cells = cells
+        self.rows: list[list[float]] = []
+
+    def act(self, sim) -> None:
+        from hybridshear.edmd.cooling import cumulant
+        snap = sim.snapshot()
+        v, x = snap["velocity"] - snap["velocity"].mean(axis=0), snap["position"]
+        row = [cumulant(v)]
+        for m in self.cells:
+            idx = np.ravel_multi_index(tuple(np.minimum((x / sim.box * m).astype(int), m - 1).T),
+                                       (m, m, m))
+            nc = np.bincount(idx, minlength=m ** 3).astype(float)
+            u = np.stack([np.bincount(idx, v[:, k], m ** 3) for k in range(3)], 1) / np.maximum(
+                nc, 1)[:, None]
+            w = v - u[idx]
+            tc = np.bincount(idx, np.einsum("ij,ij->i", w, w), m ** 3) / (3 * np.maximum(nc, 1))
+            ok = nc[idx] >= 2
+            row += [cumulant(w[ok] / np.sqrt(tc[idx][ok])[:, None]),
+                    float(np.sum(nc * np.einsum("ij,ij->i", u, u)) / np.sum(v * v)),
+                    float(np.sum(nc * (tc - np.average(tc, weights=nc)) ** 2) / nc.sum()
+                          / np.average(tc, weights=nc) ** 2)]
+        self.rows.append(row)
+
+
+def inhomogeneity(alpha: float, quick: bool) -> dict:
+    """The :class:`Inhomogeneity` measures of one HCS (or, α = 1, equilibrium) run, φ = 0.1,
+    N = 500, seed 3: means and block errors (10 blocks) of the second half of the snapshots."""
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.stats import block_error
+    n, prod = (108, 300.0) if quick else (500, 4000.0)
+    op = Inhomogeneity()
+    Simulation(Scene(phi=PHI, e_n=alpha, n_particles=n, shear_rate=0.0, equilibrate=50.0,
+                     produce=prod, n_blocks=10, seed=3)).run(progress=False, operations=[op])
+    arr = np.array(op.rows)[len(op.rows) // 10:]
+    names = ["c_box"] + [f"{q}_m{m}" for m in op.cells for q in ("c_local", "flow_share",
+                                                                 "var_T_cells")]
+    out = {"alpha": alpha, "N": n, "phi": PHI, "snapshots": len(arr)}
+    for j, k in enumerate(names):
+        out[k], out[k + "_err"] = block_error(arr[:, j], 10)
+    return out
 
 
 def figure(path: Path, rows: list[dict]) -> None:
@@ -73,6 +147,10 @@ def figure(path: Path, rows: list[dict]) -> None:
     c = np.array([r["c_dsmc"] for r in rows])
     e = np.array([r["c_dsmc_err"] for r in rows])
     ax.errorbar(a, c, 2 * e, fmt="ks", ms=4, capsize=3, label="Enskog DSMC (±2σ)")
+    ce = np.array([r["c_edmd"] for r in rows], dtype=float)
+    ee = np.array([r["c_edmd_err"] for r in rows], dtype=float)
+    ax.errorbar(a + 0.004, ce, 2 * ee, fmt="r^", ms=4, capsize=3,
+                label=f"EDMD φ = {PHI:g}, N = 500 ({len(EDMD_SEEDS)} seeds, ±2σ)")
     ax.axhline(0, color="0.7", lw=0.5)
     ax.set(xlabel="α", ylabel="c = a₂", title="HCS fourth cumulant")
     ax.legend(fontsize=8)
@@ -81,10 +159,13 @@ def figure(path: Path, rows: list[dict]) -> None:
         th = np.array([r[col] for r in rows])
         bx.errorbar(a + 0.004 * (k - 0.5), (c - th) / e, yerr=1.0, fmt="os"[k],
                     color=f"C{k}", capsize=3, label=f"DSMC − {lab}")
+    bx.errorbar(a + 0.006, (ce - c) / np.hypot(ee, e), yerr=1.0, fmt="r^", capsize=3,
+                label="EDMD − DSMC")
     bx.axhline(0, color="k", lw=0.5)
     for y in (-3, 3):
         bx.axhline(y, color="0.7", ls=":", lw=0.8)
-    bx.set(xlabel="α", ylabel="(DSMC − theory) / σ_DSMC", title="gap in units of the error")
+    bx.set(xlabel="α", ylabel="gap / σ (DSMC's; combined for EDMD − DSMC)",
+           title="gaps in units of the error")
     bx.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -92,13 +173,27 @@ def figure(path: Path, rows: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
-    args, store = workflow_arguments(__doc__, argv, "small N, short runs (smoke test)")
+    def flags(ap) -> None:
+        ap.add_argument("--inhomogeneity", action="store_true",
+                        help="also the cell-frame cumulant diagnostic (inhomogeneity.csv; not "
+                             "stored)")
+
+    args, store = workflow_arguments(__doc__, argv, "small N, short runs (smoke test)",
+                                     configure=flags)
+    edmd = {}
+    for sc in edmd_scenes(args.quick) + edmd_scenes(args.quick, check=True):
+        edmd[(sc.e_n, sc.phi, sc.n_particles, sc.seed)] = run(store, sc)
     docs = {(sc.e_n, sc.dt): run(store, sc) for sc in scenes(args.quick)}
     rows, checks = [], []
     for a in ALPHAS:
         d = docs[(a, 0.1)]
         c2, a3 = second_sonine(a)
-        rows.append({"alpha": a, "c_edmd": None, "c_edmd_err": None,
+        ed = [edmd[(a, PHI, sc.n_particles, sc.seed)] for sc in edmd_scenes(args.quick, a)]
+        ce = np.array([d["observables"]["cumulant"] for d in ed])
+        ee = np.array([d["errors"]["cumulant"] for d in ed])
+        rows.append({"alpha": a, "c_edmd": float(ce.mean()),
+                     "c_edmd_err": float(math.sqrt(np.sum(ee ** 2)) / len(ee)),
+                     "c_edmd_seed_err": float(ce.std(ddof=1) / math.sqrt(len(ce))),
                      "c_dsmc": d["observables"]["cumulant"], "c_dsmc_err": d["errors"]["cumulant"],
                      "c_sonine1": float(sonine_c(a)), "c_sonine2": c2, "a3_sonine2": a3})
         if a in DT_CHECK:
@@ -110,16 +205,34 @@ def main(argv=None) -> int:
                                    dd["diagnostics"]["collisions_per_particle"][0],
                                "cpu_s": dd["cost"]["cpu_s"]})
     write_rows(args.out / "cumulant.csv", rows, float_format="{:.6g}")
+    check = []
+    for sc in edmd_scenes(args.quick, 0.7) + edmd_scenes(args.quick, check=True):
+        d = edmd[(sc.e_n, sc.phi, sc.n_particles, sc.seed)]
+        check.append({"alpha": sc.e_n, "phi": sc.phi, "N": sc.n_particles, "seed": sc.seed,
+                      "box_L": d["diagnostics"]["box"][0], "c_edmd": d["observables"]["cumulant"],
+                      "c_edmd_err": d["errors"]["cumulant"],
+                      "zeta_star": d["observables"]["zeta_star"],
+                      "nu_over_nu0": d["observables"]["nu_over_nu0"], "cpu_s": d["cost"]["cpu_s"]})
+    write_rows(args.out / "edmd_check.csv", check, float_format="{:.6g}")
+    if args.inhomogeneity:
+        write_rows(args.out / "inhomogeneity.csv",
+                   [inhomogeneity(a, args.quick) for a in (1.0, 0.9, 0.7)],
+                   float_format="{:.6g}")
     write_rows(args.out / "dt_check.csv", checks, float_format="{:.6g}")
     figure(args.out / "cumulant.png", rows)
-    print(f"{'alpha':>6} {'DSMC':>18} {'Sonine1':>9} {'Sonine2':>9} {'(D-S1)/s':>9} {'(D-S2)/s':>9}")
+    print(f"{'alpha':>6} {'EDMD':>18} {'DSMC':>18} {'Sonine1':>9} {'Sonine2':>9} "
+          f"{'(D-S1)/s':>9} {'(D-S2)/s':>9} {'(E-D)/s':>8} {'(E-S2)/s':>8}")
     for r in rows:
-        e = r["c_dsmc_err"]
-        print(f"{r['alpha']:6.2f} {r['c_dsmc']:+.5f} ± {e:.5f} {r['c_sonine1']:+.5f} "
-              f"{r['c_sonine2']:+.5f} {(r['c_dsmc'] - r['c_sonine1']) / e:+9.1f} "
-              f"{(r['c_dsmc'] - r['c_sonine2']) / e:+9.1f}")
+        e, ee = r["c_dsmc_err"], r["c_edmd_err"]
+        print(f"{r['alpha']:6.2f} {r['c_edmd']:+.5f} ± {ee:.5f} {r['c_dsmc']:+.5f} ± {e:.5f} "
+              f"{r['c_sonine1']:+.5f} {r['c_sonine2']:+.5f} "
+              f"{(r['c_dsmc'] - r['c_sonine1']) / e:+9.1f} "
+              f"{(r['c_dsmc'] - r['c_sonine2']) / e:+9.1f} "
+              f"{(r['c_edmd'] - r['c_dsmc']) / math.hypot(e, ee):+8.1f} "
+              f"{(r['c_edmd'] - r['c_sonine2']) / ee:+8.1f}")
     cpu = sum(d["cost"]["cpu_s"] for d in docs.values())
-    print(f"DSMC CPU: {cpu:.0f} s", file=sys.stderr)
+    print(f"DSMC CPU: {cpu:.0f} s; EDMD CPU: "
+          f"{sum(d['cost']['cpu_s'] for d in edmd.values()):.0f} s", file=sys.stderr)
     return 0
 
 

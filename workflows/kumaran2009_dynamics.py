@@ -80,9 +80,9 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "kumaran2009_dynamic
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
-#: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58, N = 256): a seed whose box orders
-#: (workflows/kumaran2009_ordering.py; seed 1, the protocol's, stays random: Q6 = 0.03)
-FIG05_SEED = None
+#: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58): (N, seed) of a box that orders
+#: (workflows/kumaran2009_ordering.py; N = 256 with seed 1, the protocol's, stays random: Q6 = 0.03)
+FIG05_SMALL = (256, None)
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
 
@@ -118,9 +118,10 @@ def points_of(pr: dict[str, Any]) -> list[Point]:
 
     fi, fd, ff = pr["isf_frames"], pr["d_frames"], 0
     # fig 5: smooth e_n = 0.9, φ = 0.58, N = 256 and 500
-    for n in (256, 500):
-        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",),
-                  seed=FIG05_SEED if n == 256 else None))
+    for n, seed in (FIG05_SMALL, (500, None)):
+        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",), seed=seed))
+    # the N = 256 box of the protocol's seed (random), listed beside the one that orders
+    add(Point(0.58, 0.9, -1.0, n=256, frames=fi, figs=("fig05_seed1",)))
     # figs 10–12: rough e_n = 0.9 sheared, elastic rough at equilibrium
     add(Point(0.57, 0.9, 1.0, frames=fi, figs=("fig10", "fig11", "fig12")))
     for phi in (0.55, 0.50):
@@ -172,8 +173,7 @@ def main(argv=None) -> int:
         from hybridshear.workflow.dynamics_migrate import migrate
         out = Path(ns.out)
         done = migrate(Store(out / STORE), out / "diffusion.csv", out / "checks.json", pr,
-                       pts + [Point(0.58, 0.9, -1.0, n=256, frames=pr["isf_frames"],
-                                    figs=("fig05",))], ns.migrate)
+                       pts, ns.migrate)
         print(f"{len(done)} points migrated into {out / STORE}")
         return 0
     if ns.only:

@@ -26,15 +26,23 @@ def _plt():
     return plt
 
 
+def fig05_sizes(A: dict[str, dict]) -> list[int]:
+    """The box sizes of Fig. 5's points (the small box that orders, and N = 500)."""
+    return sorted({a["point"]["n"] for a in A.values() if "fig05" in a["point"]["figs"]})
+
+
 def _fig05_msd(get, A, ax) -> None:
-    for n, col in ((256, "C0"), (500, "C3")):
+    for n, col in zip(fig05_sizes(A) or [256, 500], ("C0", "C3", "C2")):
         a = get(0.58, 0.9, -1.0, n=n, fig="fig05")
         if a is None:
             continue
         t = np.array(a["msd"]["time"])
+        seed = a["point"].get("seed")
         for k, ls in (("xx", "-"), ("yy", "--"), ("zz", ":")):
             ax.loglog(t[1:], np.array(a["msd"][k])[1:], ls, color=col,
-                      label=f"N={n} ⟨Δ{k[0]}²⟩" + (f" (Q6={a['Q6']:.2f})" if k == "xx" else ""))
+                      label=f"N={n} ⟨Δ{k[0]}²⟩" + (f" (Q6={a['Q6']:.2f}"
+                                                   + (f", seed {seed})" if seed else ")")
+                                                   if k == "xx" else ""))
     tt = np.array([0.1, 10.0])
     ax.loglog(tt, 0.05 * tt, "k-", lw=0.8, label="slope 1")
     ax.set_xlabel("t γ̇")

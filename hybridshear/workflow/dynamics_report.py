@@ -73,7 +73,8 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
           "Paper: N = 256 orders (⟨Δx²⟩ faster than t, ⟨Δy²⟩, ⟨Δz²⟩ slower); N = 500 stays random "
           "and every MSD grows ∝ t.", "",
           "| N | Q6 | q6 | D_xx | D_yy | D_zz | local slope of ⟨Δy²⟩ (tγ̇ 1→10) |", "|---|---|---|---|---|---|---|"]
-    for n in (256, 500):
+    from hybridshear.workflow.dynamics_figures import fig05_sizes
+    for n in fig05_sizes(A) or [256, 500]:
         a = get(0.58, 0.9, -1.0, n=n, fig="fig05")
         if a is None:
             continue
