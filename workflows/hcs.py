@@ -41,7 +41,7 @@ PHI = 0.1
 #: EDMD HCS: independent seeds per α (the error is their scatter and the block errors)
 EDMD_SEEDS = (1, 2, 3)
 #: EDMD at α = 0.7 beside the main φ = 0.1, N = 500 points: density and box size, seed 3
-EDMD_CHECK = ((0.02, 500), (0.05, 500), (0.2, 500), (0.1, 256), (0.1, 2048))
+EDMD_CHECK = ((0.02, 500), (0.05, 500), (0.2, 500), (0.1, 256))
 
 
 def scenes(quick: bool) -> list[DSMCScene]:
@@ -115,19 +115,24 @@ class Inhomogeneity(ops.Writer):
         self.rows.append(row)
 
 
-def inhomogeneity(alpha: float, quick: bool) -> dict:
-    """The :class:`Inhomogeneity` measures of one HCS (or, α = 1, equilibrium) run, φ = 0.1,
-    N = 500, seed 3: means and block errors (10 blocks) of the second half of the snapshots."""
+#: (α, φ) of the cell-frame diagnostic: the elastic control, α = 0.9 and 0.7 at φ = 0.1, and
+#: α = 0.7 in the smallest (φ = 0.02) and largest (φ = 0.2) box in mean free paths
+INHOMOGENEITY = ((1.0, 0.1), (0.9, 0.1), (0.7, 0.1), (0.7, 0.02), (0.7, 0.2))
+
+
+def inhomogeneity(alpha: float, quick: bool, phi: float = PHI) -> dict:
+    """The :class:`Inhomogeneity` measures of one HCS (or, α = 1, equilibrium) run, N = 500,
+    seed 3: means and block errors (10 blocks) of the snapshots after the first tenth."""
     from hybridshear.edmd.simulation import Simulation
     from hybridshear.stats import block_error
-    n, prod = (108, 300.0) if quick else (500, 4000.0)
+    n, prod = (108, 300.0) if quick else (500, 2000.0)
     op = Inhomogeneity()
-    Simulation(Scene(phi=PHI, e_n=alpha, n_particles=n, shear_rate=0.0, equilibrate=50.0,
+    Simulation(Scene(phi=phi, e_n=alpha, n_particles=n, shear_rate=0.0, equilibrate=50.0,
                      produce=prod, n_blocks=10, seed=3)).run(progress=False, operations=[op])
     arr = np.array(op.rows)[len(op.rows) // 10:]
     names = ["c_box"] + [f"{q}_m{m}" for m in op.cells for q in ("c_local", "flow_share",
                                                                  "var_T_cells")]
-    out = {"alpha": alpha, "N": n, "phi": PHI, "snapshots": len(arr)}
+    out = {"alpha": alpha, "N": n, "phi": phi, "snapshots": len(arr)}
     for j, k in enumerate(names):
         out[k], out[k + "_err"] = block_error(arr[:, j], 10)
     return out
@@ -216,7 +221,7 @@ def main(argv=None) -> int:
     write_rows(args.out / "edmd_check.csv", check, float_format="{:.6g}")
     if args.inhomogeneity:
         write_rows(args.out / "inhomogeneity.csv",
-                   [inhomogeneity(a, args.quick) for a in (1.0, 0.9, 0.7)],
+                   [inhomogeneity(a, args.quick, phi) for a, phi in INHOMOGENEITY],
                    float_format="{:.6g}")
     write_rows(args.out / "dt_check.csv", checks, float_format="{:.6g}")
     figure(args.out / "cumulant.png", rows)

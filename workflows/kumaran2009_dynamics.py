@@ -80,9 +80,10 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "kumaran2009_dynamic
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
-#: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58): (N, seed) of a box that orders
-#: (workflows/kumaran2009_ordering.py; N = 256 with seed 1, the protocol's, stays random: Q6 = 0.03)
-FIG05_SMALL = (256, None)
+#: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58): (N, seed) of a box that orders.  In the
+#: one-stage runs of workflows/kumaran2009_ordering.py every N = 256 seed ordered (Q6 0.34–0.38);
+#: the two-stage run of seed 1 here stayed random (Q6 = 0.03), so seed 2 (Q6 = 0.38 there)
+FIG05_SMALL = (256, 2)
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
 

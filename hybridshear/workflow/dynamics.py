@@ -425,8 +425,15 @@ def lookup(A: dict[str, dict], phi: float, e_n: float, e_t: float, n: int = 500,
            fig: str | None = None) -> dict | None:
     """The ok analysis of a state point in ``A``, or None; with ``need``, only one that holds
     that curve (a migrated point has none); of several seeds, the one feeding ``fig`` (else the
-    protocol's seed)."""
-    hits = [a for a in A.values() if a.get("status") == "ok" and (need is None or need in a)
+    protocol's seed).  Fig. 5's small box is shown ordered: there a ``warning`` point whose only
+    failed checks are the ordering ones counts too."""
+    def usable(a: dict) -> bool:
+        if a.get("status") == "ok":
+            return True
+        return (fig == "fig05" and a.get("status") == "warning" and bool(a["failed_checks"])
+                and all(c.startswith("ordering") for c in a["failed_checks"]))
+
+    hits = [a for a in A.values() if usable(a) and (need is None or need in a)
             and a["point"]["kind"] == kind and a["point"]["n"] == n
             and abs(a["point"]["phi"] - phi) < 1e-9 and a["point"]["e_n"] == e_n
             and a["point"]["e_t"] == e_t and a["point"]["shear_rate"] == shear]
