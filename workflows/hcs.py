@@ -1,20 +1,25 @@
 #!/usr/bin/env python
-"""The HCS fourth cumulant c(α) = a2: DSMC against the first and second Sonine approximations.
+"""The HCS fourth cumulant c(α) = a2: EDMD and DSMC against the first and second Sonine approximations.
 
-c = (3/5)⟨V⁴⟩/⟨V²⟩² − 1 (3D), the definition of the DSMC kernel (``ACC_CUMULANT``) and of
-:func:`hybridshear.theory.sonine_c`.  For α ∈ {0.95, 0.9, 0.8, 0.7, 0.6} the workflow runs the
-Enskog DSMC in the homogeneous cooling state (velocities renormalised, so the scaled state is
-stationary) through the sweep store ``OUT/store`` (resumable: a rerun skips finished points), plus a
-time-step check (δt = 0.1 and 0.02 mean free times) at α = 0.8 and 0.7, and writes
+c = (3/5)⟨V⁴⟩/⟨V²⟩² − 1 (3D), the definition of the DSMC kernel (``ACC_CUMULANT``), of the EDMD
+cooling run (:mod:`hybridshear.edmd.cooling`) and of :func:`hybridshear.theory.sonine_c`.  For
+α ∈ {0.95, 0.9, 0.8, 0.7, 0.6} the workflow runs, through the sweep store ``OUT/store`` (resumable:
+a rerun skips finished points), the Enskog DSMC in the homogeneous cooling state (velocities
+renormalised) with a time-step check (δt = 0.1 and 0.02 mean free times) at α = 0.8 and 0.7, and
+EDMD in the rescaled homogeneous cooling state (φ = 0.1, N = 500, seeds 1–3, 8000 collisions per
+particle each), plus EDMD at α = 0.7 for other densities and box sizes, and writes
 
-* ``cumulant.csv`` — ``alpha,c_edmd,c_edmd_err,c_dsmc,c_dsmc_err,c_sonine1,c_sonine2,a3_sonine2``
-  (EDMD blank: the EDMD homogeneous-cooling mode is not in this branch);
-* ``dt_check.csv`` — c at the two time steps;
-* ``cumulant.png`` — c(α): DSMC ± error, first and second Sonine (inset: DSMC − theory).
+* ``cumulant.csv`` — ``alpha,c_edmd,c_edmd_err,c_edmd_seed_err,c_dsmc,c_dsmc_err,c_sonine1,
+  c_sonine2,a3_sonine2`` (c_edmd the mean of the seeds, c_edmd_err from their block errors,
+  c_edmd_seed_err from their scatter);
+* ``dt_check.csv`` — DSMC c at the two time steps; ``edmd_check.csv`` — EDMD c at α = 0.7 against
+  φ and N;
+* ``inhomogeneity.csv`` (``--inhomogeneity``) — the cell-frame diagnostic of :class:`Inhomogeneity`;
+* ``cumulant.png`` — c(α): EDMD, DSMC ± error, first and second Sonine (right: the gaps in σ).
 
-The Enskog HCS cumulant does not depend on φ (χ only rescales time), so one φ is run.
+The Enskog HCS cumulant does not depend on φ (χ only rescales time), so one φ is run by DSMC.
 
-Usage: ``python workflows/hcs.py OUT [--quick]``
+Usage: ``python workflows/hcs.py OUT [--quick] [--inhomogeneity]``
 """
 from __future__ import annotations
 
