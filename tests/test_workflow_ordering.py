@@ -1,0 +1,31 @@
+"""workflows/kumaran2009_ordering.py (Figs 3–4 by N and seed): tabulating and drawing a store, run
+as a user would (the EDMD points themselves are the sweep's, tested in tests/test_sweep.py)."""
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+STORE = ROOT / "workflows" / "results" / "kumaran2009_ordering" / "store"
+
+
+def test_no_run_tabulates_the_store(tmp_path):
+    docs = sorted(STORE.glob("*.json"))
+    assert docs, "the committed ordering store is empty"
+    (tmp_path / "store").mkdir()
+    shutil.copy(docs[0], tmp_path / "store" / docs[0].name)
+    scene = json.loads(docs[0].read_text())["scene"]
+    r = subprocess.run([sys.executable, str(ROOT / "workflows" / "kumaran2009_ordering.py"),
+                        str(tmp_path), "--no-run"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(open(tmp_path / "order.csv")))
+    assert len(rows) == 1
+    assert int(rows[0]["N"]) == scene["n_particles"] and int(rows[0]["seed"]) == scene["seed"]
+    assert (rows[0]["ordered"] == "True") == (float(rows[0]["Q6"]) > 0.1)
+    for f in ("fig03_order_smooth.png", "fig04_order_rough.png", "report.md"):
+        assert (tmp_path / f).is_file(), f
+    assert "1 of" in (tmp_path / "report.md").read_text()
