@@ -77,14 +77,19 @@ def scene(n: int, e_n: float, e_t: float, phi: float, seed: int) -> Scene:
     return Scene(phi=phi, e_n=e_n, e_t=e_t, n_particles=n, seed=seed, **RUN)
 
 
-def run(store: Store, sc: Scene) -> dict | None:
-    """The point's document: from the store, copied from the Table 2 store, or computed."""
-    d = sc.to_dict()
-    key = scene_hash(d)
+def adopt(store: Store, key: str) -> None:
+    """Copy the point's document from the Table 2 store (the same scene) if this store lacks it."""
     src = TABLE2_STORE / f"{key}.json"
     if store.status(key) == "new" and src.exists():
         store.root.mkdir(parents=True, exist_ok=True)
         shutil.copy(src, store.result_path(key))
+
+
+def run(store: Store, sc: Scene) -> dict | None:
+    """The point's document: from the store, copied from the Table 2 store, or computed."""
+    d = sc.to_dict()
+    key = scene_hash(d)
+    adopt(store, key)
     s = run_point("edmd", d, str(store.root))
     doc = store.read(key)
     if doc is not None and s["outcome"] not in ("done", "done-warning", "done-failed"):
@@ -176,6 +181,8 @@ def main(argv=None) -> int:
         for k in keys:
             run(store, scene(*k))
     allkeys = [k for t in tiers() for k in t]
+    for k in allkeys:
+        adopt(store, scene_hash(scene(*k).to_dict()))
     rows = rows_of(store, allkeys)
     write_rows(ns.out / "order.csv", rows, float_format="{:.6g}")
     figure(ns.out / "fig03_order_smooth.png", rows, rough=False)
