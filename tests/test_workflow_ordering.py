@@ -23,9 +23,11 @@ def test_no_run_tabulates_the_store(tmp_path):
                         str(tmp_path), "--no-run"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     rows = list(csv.DictReader(open(tmp_path / "order.csv")))
-    assert len(rows) == 1
-    assert int(rows[0]["N"]) == scene["n_particles"] and int(rows[0]["seed"]) == scene["seed"]
-    assert (rows[0]["ordered"] == "True") == (float(rows[0]["Q6"]) > 0.1)
+    # the copied point, plus the N = 500 seed-1 points adopted from the Table 2 store
+    mine = [r for r in rows if int(r["N"]) == scene["n_particles"] and int(r["seed"]) == scene["seed"]
+            and float(r["phi"]) == scene["phi"] and float(r["e_n"]) == scene["e_n"]]
+    assert len(mine) == 1
+    assert all((r["ordered"] == "True") == (float(r["Q6"]) > 0.1) for r in rows)
     for f in ("fig03_order_smooth.png", "fig04_order_rough.png", "report.md"):
         assert (tmp_path / f).is_file(), f
-    assert "1 of" in (tmp_path / "report.md").read_text()
+    assert f"{len(rows)} of" in (tmp_path / "report.md").read_text()
