@@ -5,14 +5,11 @@ State is held in named containers of arrays (:mod:`hybridshear.edmd.layout`: ``P
 
 * ``pos, vel, omg`` (N, 3): position at the particle's own time ``tp`` (delayed states), lab-frame
   velocity, angular velocity.
-* one scheduled event per particle: ``ev_t, ev_kind, ev_j`` (partner), ``ev_jc`` (the partner's
-  collision counter when predicted; a mismatch at pop time means the event is stale).
-* cells: per-particle cell coordinates ``cc`` (N, 3) and doubly linked lists ``head/nxt/prv``.
-  Cell crossings are events, so a particle is always in the cell its index says and the neighbour
-  search is exact.  Lees–Edwards: the layer of cells above the top (below the bottom) is the bottom
-  (top) layer moved by ±δ(t) in x with velocity ±γ̇L_y (:mod:`hybridshear.edmd.lees_edwards`);
-  the search there spans five columns, and a particle in a boundary layer re-predicts
-  (``EV_HORIZON``) before δ moves by one cell width.
+* one scheduled event per particle (Smallenburg, Eur. Phys. J. E 45, 22 (2022)): ``ev_t, ev_kind,
+  ev_j`` (partner), ``ev_jc`` (the partner's collision counter when predicted; a mismatch at pop
+  time means the event is stale).  The event is the earliest of the collisions with the
+  particles of its neighbour list, its exit from its shell and the expiry ``tb + H`` of its list under shear
+  (Lees–Edwards); the last two rebuild its list (:mod:`hybridshear.edmd.neighbours`).
 * time is kept relative to ``clk[T_OFFSET]``; every ``fp[REBASE]`` time units all times are shifted
   back to 0 and δ is folded modulo L_x, so rounding does not grow with run length.
 
@@ -28,13 +25,14 @@ from numba import njit
 
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
+from hybridshear.edmd import neighbours as NB
 from hybridshear.edmd.calendar import heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
-    C_EVENTS, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
-    D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
-    LX, LY, LZ, MEASURING, NBINS, NCX, NCY, NCZ, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
-    ST_BADCONTACT, ST_COLLAPSE, ST_NAN, T_NOW, T_OFFSET, TC, V0, WX, WY, WZ,
+    C_EVENTS, C_GLOBAL, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
+    D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_EXIT, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
+    LX, LY, LZ, MEASURING, NBINS, NCX, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
+    SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
 )
 
 INF = np.inf
@@ -49,151 +47,18 @@ FOLD_BOXES = 64.0
 RAPID_MAX = 100000
 #: an event bound of run_events that is never reached
 NO_LIMIT = 2 ** 62
-
-
-# ------------------------------------------------------------------------------ cells --
-@njit(cache=True, inline="always")
-def cell_id(cx, cy, cz, ip):
-    return (cx * ip[NCY] + cy) * ip[NCZ] + cz
-
-
-@njit(cache=True)
-def cell_insert(i, c, head, nxt, prv):
-    h = head[c]
-    nxt[i] = h
-    prv[i] = -1
-    if h >= 0:
-        prv[h] = i
-    head[c] = i
-
-
-@njit(cache=True)
-def cell_remove(i, c, head, nxt, prv):
-    p = prv[i]
-    q = nxt[i]
-    if p >= 0:
-        nxt[p] = q
-    else:
-        head[c] = q
-    if q >= 0:
-        prv[q] = p
-
-
-@njit(cache=True, inline="always")
-def _wrap(c, n, length):
-    """Fold a neighbour cell coordinate c into [0, n); returns it and the image shift."""
-    if c < 0:
-        return c + n, -length
-    if c >= n:
-        return c - n, length
-    return c, 0.0
-
-
-@njit(cache=True)
-def build_cells(P, C, Q):
-    """Assign every particle to its cell from its position."""
-    pos = P.pos
-    cc, head, nxt, prv = C.cc, C.head, C.nxt, C.prv
-    fp, ip = Q.fp, Q.ip
-    head[:] = -1
-    n = pos.shape[0]
-    for i in range(n):
-        cx = min(max(int(math.floor(pos[i, 0] / fp[WX])), 0), ip[NCX] - 1)
-        cy = min(max(int(math.floor(pos[i, 1] / fp[WY])), 0), ip[NCY] - 1)
-        cz = min(max(int(math.floor(pos[i, 2] / fp[WZ])), 0), ip[NCZ] - 1)
-        cc[i, 0] = cx
-        cc[i, 1] = cy
-        cc[i, 2] = cz
-        cell_insert(i, cell_id(cx, cy, cz, ip), head, nxt, prv)
+#: a full list shrinks every shell by this factor (then all lists are rebuilt) ...
+SKIN_SHRINK = 0.8
+#: ... but not below this radius (then the run fails: the lists cannot hold the neighbours)
+SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
-@njit(cache=True, inline="always")
-def pair_time(i, j, sx, sy, sz, svx, t, pos, vel, tp):
-    """Absolute contact time of i and j's image (shifted by s, velocity +svx), or inf.
-
-    Stable root of |r + v τ|² = 1 (Bannerman et al. 2014): a pair at or inside contact that is
-    approaching collides now (τ = 0); never a negative time.
-    """
-    di = t - tp[i]
-    dj = t - tp[j]
-    rx = pos[j, 0] + vel[j, 0] * dj + sx - pos[i, 0] - vel[i, 0] * di
-    ry = pos[j, 1] + vel[j, 1] * dj + sy - pos[i, 1] - vel[i, 1] * di
-    rz = pos[j, 2] + vel[j, 2] * dj + sz - pos[i, 2] - vel[i, 2] * di
-    vx = vel[j, 0] + svx - vel[i, 0]
-    vy = vel[j, 1] - vel[i, 1]
-    vz = vel[j, 2] - vel[i, 2]
-    b = rx * vx + ry * vy + rz * vz
-    if b >= 0.0:
-        return INF
-    q = rx * rx + ry * ry + rz * rz - 1.0
-    if q <= 0.0:
-        return t
-    v2 = vx * vx + vy * vy + vz * vz
-    disc = b * b - v2 * q
-    if disc <= 0.0:
-        return INF
-    return t + q / (-b + math.sqrt(disc))
-
-
-@njit(cache=True, inline="always")
-def _scan_cell(i, c, ax, ay, az, avx, avy, avz, t, best_t, best_j, pos, vel, tp, head, nxt):
-    """Earliest contact of i with the particles of cell c.  (ax, ay, az) is i's position at t
-    minus the image shift of that cell and (avx, avy, avz) its velocity minus the image's
-    velocity shift; same stable root as :func:`pair_time`."""
-    j = head[c]
-    while j >= 0:
-        if j != i:
-            dj = t - tp[j]
-            rx = pos[j, 0] + vel[j, 0] * dj - ax
-            ry = pos[j, 1] + vel[j, 1] * dj - ay
-            rz = pos[j, 2] + vel[j, 2] * dj - az
-            vx = vel[j, 0] - avx
-            vy = vel[j, 1] - avy
-            vz = vel[j, 2] - avz
-            b = rx * vx + ry * vy + rz * vz
-            if b < 0.0:
-                q = rx * rx + ry * ry + rz * rz - 1.0
-                if q <= 0.0:
-                    tc = t
-                elif t + q / (-2.0 * b) >= best_t:
-                    tc = INF  # the root is at least q/(−2b) away: cannot beat the best
-                else:
-                    disc = b * b - (vx * vx + vy * vy + vz * vz) * q
-                    tc = t + q / (-b + math.sqrt(disc)) if disc > 0.0 else INF
-                if tc < best_t:
-                    best_t = tc
-                    best_j = j
-        j = nxt[j]
-    return best_t, best_j
-
-
 @njit(cache=True)
-def predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img, count, fp, ip,
-            clk):
-    """Schedule particle i's earliest event (collision, cell crossing or LE horizon) from time t.
-
-    The earliest collision found is kept as i's *candidate* (partner ``ev_j``, its counter
-    ``ev_jc``, image shift and time in ``ev_img``) even when a cell crossing comes first, so that a
-    crossing only needs to scan the newly adjacent cells (:func:`predict_crossing`).
-    """
-    ncx = ip[NCX]
-    ncy = ip[NCY]
-    ncz = ip[NCZ]
-    lx = fp[LX]
-    ly = fp[LY]
-    lz = fp[LZ]
-    cx = cc[i, 0]
-    cy = cc[i, 1]
-    cz = cc[i, 2]
-    best_t = INF
-    best_j = -1
-    bsx = 0.0
-    bsy = 0.0
-    bsz = 0.0
-    bsv = 0.0
-    bcr = 0.0
-    sheared = fp[GAMMA] > 0.0
+def predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
+    """Schedule particle i's earliest event from time t: a collision with a particle of its
+    list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
+    is approaching collides now, never at a negative time), its shell exit or its list expiry."""
     di = t - tp[i]
     xi = pos[i, 0] + vel[i, 0] * di
     yi = pos[i, 1] + vel[i, 1] * di
@@ -201,141 +66,102 @@ def predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_im
     vxi = vel[i, 0]
     vyi = vel[i, 1]
     vzi = vel[i, 2]
-    for oy in range(-1, 2):
-        # cross = ±1 when the neighbour layer lies across the y boundary (Lees–Edwards images)
-        ny, cross = _wrap(cy + oy, ncy, 1.0)
-        sy = cross * ly
-        if cross != 0 and sheared:
-            delta = LE.offset(t, fp, clk)
-            c0 = LE.first_column(cx, cross, delta, fp)
-            svx = LE.image_velocity(cross, fp)
-            for k in range(5):
-                cu = c0 + k
-                nx = cu % ncx
-                q = (cu - nx) // ncx
-                sx = cross * delta + q * lx
-                for oz in range(-1, 2):
-                    nz, sz = _wrap(cz + oz, ncz, lz)
-                    tt, jj = _scan_cell(i, cell_id(nx, ny, nz, ip), xi - sx, yi - sy, zi - sz,
-                                        vxi - svx, vyi, vzi, t, best_t, best_j, pos, vel, tp,
-                                        head, nxt)
-                    if tt < best_t:
-                        best_t = tt
-                        best_j = jj
-                        bsx = q * lx
-                        bsy = sy
-                        bsz = sz
-                        bsv = svx
-                        bcr = cross
-        else:
-            for ox in range(-1, 2):
-                nx, sx = _wrap(cx + ox, ncx, lx)
-                base = (nx * ncy + ny) * ncz
-                for oz in range(-1, 2):
-                    nz, sz = _wrap(cz + oz, ncz, lz)
-                    if head[base + nz] < 0:
-                        continue
-                    tt, jj = _scan_cell(i, base + nz, xi - sx, yi - sy, zi - sz, vxi, vyi, vzi,
-                                        t, best_t, best_j, pos, vel, tp, head, nxt)
-                    if tt < best_t:
-                        best_t = tt
-                        best_j = jj
-                        bsx = sx
-                        bsy = sy
-                        bsz = sz
-                        bsv = 0.0
-                        bcr = 0.0
+    delta = NB.image_offset(t, fp, clk)
+    best_t = INF
+    best_j = -1
+    for k in range(nn[i]):
+        j = nbr[i, k]
+        dj = t - tp[j]
+        rx, ry, rz, vx, _ = NB.separation(pos[j, 0] + vel[j, 0] * dj - xi,
+                                          pos[j, 1] + vel[j, 1] * dj - yi,
+                                          pos[j, 2] + vel[j, 2] * dj - zi,
+                                          vel[j, 0] - vxi, delta, fp)
+        vy = vel[j, 1] - vyi
+        vz = vel[j, 2] - vzi
+        b = rx * vx + ry * vy + rz * vz
+        if b < 0.0:
+            q = rx * rx + ry * ry + rz * rz - 1.0
+            if q <= 0.0:
+                tc = t
+            elif t + q / (-2.0 * b) >= best_t:
+                tc = INF  # the root is at least q/(−2b) away: cannot beat the best
+            else:
+                disc = b * b - (vx * vx + vy * vy + vz * vz) * q
+                tc = t + q / (-b + math.sqrt(disc)) if disc > 0.0 else INF
+            if tc < best_t:
+                best_t = tc
+                best_j = j
+    # the shell moves with the flow at its centre's height
+    tx = NB.exit_time(xi - NB.centre_x(ctr, tb, i, t, fp), yi - ctr[i, 1], zi - ctr[i, 2],
+                      vxi - fp[GAMMA] * ctr[i, 1], vyi, vzi, t, fp)
+    kind = EV_COLLISION
+    if tx <= best_t:
+        best_t = tx
+        kind = EV_EXIT
+    th = tb[i] + fp[HORIZON]
+    if th < best_t:
+        best_t = max(th, t)
+        kind = EV_HORIZON
+    ev_t[i] = best_t
+    ev_kind[i] = kind if best_t < INF else EV_NONE
     ev_j[i] = best_j
-    ev_img[i, 5] = best_t
-    ev_img[i, 6] = t + fp[HORIZON] if (sheared and (cy == 0 or cy == ncy - 1)) else INF
     if best_j >= 0:
         ev_jc[i] = count[best_j]
-        ev_img[i, 0] = bsx
-        ev_img[i, 1] = bsy
-        ev_img[i, 2] = bsz
-        ev_img[i, 3] = bsv
-        ev_img[i, 4] = bcr
-    _schedule(i, t, pos, vel, tp, cc, ev_t, ev_kind, ev_img, fp, ip)
 
 
 @njit(cache=True)
-def _schedule(i, t, pos, vel, tp, cc, ev_t, ev_kind, ev_img, fp, ip):
-    """i's event: the earliest of its candidate collision, its next cell crossing and (in a
-    Lees–Edwards boundary layer) the horizon of its image window."""
-    best_t = ev_img[i, 5]
-    best_kind = EV_COLLISION if best_t < INF else EV_NONE
-    for a in range(3):
-        va = vel[i, a]
-        wa = fp[WX + a]
-        if va > 0.0:
-            tt = tp[i] + ((cc[i, a] + 1) * wa - pos[i, a]) / va
-            kind = 2 * a + 1
-        elif va < 0.0:
-            tt = tp[i] + (cc[i, a] * wa - pos[i, a]) / va
-            kind = 2 * a
-        else:
-            continue
-        if tt < t:
-            tt = t
-        if tt < best_t:
-            best_t = tt
-            best_kind = kind
-    cy = cc[i, 1]
-    if fp[GAMMA] > 0.0 and (cy == 0 or cy == ip[NCY] - 1):
-        th = ev_img[i, 6]
-        if th < best_t:
-            best_t = th
-            best_kind = EV_HORIZON
-    ev_t[i] = best_t
-    ev_kind[i] = best_kind
+def _fold(i, t, pos, vel, img, fp, clk):
+    """Bring particle i (its state at time t = tp[i]) back into the primary box."""
+    ly = fp[LY]
+    fy = math.floor(pos[i, 1] / ly)
+    if fy != 0.0 and fp[GAMMA] > 0.0:
+        # Lees–Edwards: out through the top, in at the bottom shifted by −δ with v_x − γ̇L_y
+        sgn = 1 if fy > 0 else -1
+        for _ in range(abs(int(fy))):
+            pos[i, 1] -= sgn * ly
+            LE.cross_y(pos, vel, i, sgn, LE.offset(t, fp, clk), fp)
+            img[i, 1] += sgn
+    elif fy != 0.0:
+        pos[i, 1] -= fy * ly
+        img[i, 1] += int(fy)
+    for a in (0, 2):
+        la = fp[LX + a]
+        f = math.floor(pos[i, a] / la)
+        if f != 0.0:
+            pos[i, a] -= f * la
+            img[i, a] += int(f)
 
 
 @njit(cache=True)
-def predict_crossing(i, a, up, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                     count, fp, ip, clk):
-    """Re-schedule i after it moved one cell along axis a without changing image: scan only the
-    nine cells that became adjacent and keep the candidate if it is still valid (Smallenburg,
-    EPJE 45, 22 (2022)).  Falls back to a full :func:`predict` in Lees–Edwards boundary layers."""
-    j0 = ev_j[i]
-    ncy = ip[NCY]
-    cy = cc[i, 1]
-    sheared = fp[GAMMA] > 0.0
-    if (j0 >= 0 and count[j0] != ev_jc[i]) or (sheared and (cy <= 1 or cy >= ncy - 2)):
-        predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img, count, fp,
-                ip, clk)
-        return
-    di = t - tp[i]
-    xi = pos[i, 0] + vel[i, 0] * di
-    yi = pos[i, 1] + vel[i, 1] * di
-    zi = pos[i, 2] + vel[i, 2] * di
-    best_t = ev_img[i, 5]
-    best_j = j0
-    off = 1 if up else -1
-    for p in range(3):
-        for q in range(3):
-            if a == 0:
-                ox, oy, oz = off, p - 1, q - 1
-            elif a == 1:
-                ox, oy, oz = p - 1, off, q - 1
-            else:
-                ox, oy, oz = p - 1, q - 1, off
-            nx, sx = _wrap(cc[i, 0] + ox, ip[NCX], fp[LX])
-            ny, sy = _wrap(cc[i, 1] + oy, ncy, fp[LY])
-            nz, sz = _wrap(cc[i, 2] + oz, ip[NCZ], fp[LZ])
-            tt, jj = _scan_cell(i, cell_id(nx, ny, nz, ip), xi - sx, yi - sy, zi - sz, vel[i, 0],
-                                vel[i, 1], vel[i, 2], t, best_t, best_j, pos, vel, tp, head, nxt)
-            if tt < best_t:
-                best_t = tt
-                best_j = jj
-                ev_j[i] = jj
-                ev_jc[i] = count[jj]
-                ev_img[i, 0] = sx
-                ev_img[i, 1] = sy
-                ev_img[i, 2] = sz
-                ev_img[i, 3] = 0.0
-                ev_img[i, 4] = 0.0
-                ev_img[i, 5] = tt
-    _schedule(i, t, pos, vel, tp, cc, ev_t, ev_kind, ev_img, fp, ip)
+def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
+            cnt, fp, ip, clk, scratch):
+    """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
+    it a new shell and list.  Returns False when a list is full."""
+    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    _fold(i, t, pos, vel, img, fp, clk)
+    return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
+
+
+@njit(cache=True)
+def build_lists(t, P, C, T, Q):
+    """Bring every particle to t, fold it into the box and build every shell and list from
+    scratch (in the original particle order); a full list shrinks the shells (``fp[SKIN]``) and
+    starts again.  Returns False when even the smallest shell overflows (status ST_LISTFULL)."""
+    pos, vel, omg, tp, tacc, nonaff, img = P.pos, P.vel, P.omg, P.tp, P.tacc, P.nonaff, P.img
+    acc, prof, cnt = T.acc, T.prof, T.cnt
+    fp, ip, clk = Q.fp, Q.ip, Q.clk
+    order = original_order(P.label)
+    for i in order:
+        advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+        _fold(i, t, pos, vel, img, fp, clk)
+    while not NB.link_all(t, order, pos, C.ctr, C.head, C.nxt, C.nbr, C.nn, P.tb, cnt, fp, ip,
+                          clk):
+        cnt[C_GLOBAL] += 1
+        fp[SKIN] *= SKIN_SHRINK
+        if fp[SKIN] < SKIN_MIN:
+            cnt[C_STATUS] = ST_LISTFULL
+            return False
+    return True
 
 
 # ---------------------------------------------------------------------- accumulation --
@@ -488,20 +314,16 @@ def _bond_order(kx, ky, kz, acc):
         acc[A_Q6P + 1] += b6
 
 
-# ---------------------------------------------------------------------------- events --
+
 @njit(cache=True)
-def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, ev_img, acc, prof,
-             cnt, diag, fp, ip, clk):
+def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof, cnt, diag,
+             fp, ip, clk):
     advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     advance(j, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
-    # the image's x shift moves with the Lees–Edwards offset: re-evaluate it at the contact time
-    sx = ev_img[i, 0] + ev_img[i, 4] * LE.offset(t, fp, clk) if ev_img[i, 4] != 0.0 else ev_img[i, 0]
-    sy = ev_img[i, 1]
-    sz = ev_img[i, 2]
-    svx = ev_img[i, 3]
-    rx = pos[j, 0] + sx - pos[i, 0]
-    ry = pos[j, 1] + sy - pos[i, 1]
-    rz = pos[j, 2] + sz - pos[i, 2]
+    # the nearest image of j at contact (Lees–Edwards offset of the contact time)
+    rx, ry, rz, svx, _ = NB.separation(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
+                                       pos[j, 2] - pos[i, 2], 0.0,
+                                       NB.image_offset(t, fp, clk), fp)
     r = math.sqrt(rx * rx + ry * ry + rz * rz)
     if r > 1.0 + CONTACT_TOL:
         cnt[C_STATUS] = ST_BADCONTACT
@@ -562,81 +384,41 @@ def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, ev_i
         cnt[C_BAD] = i
 
 
-@njit(cache=True)
-def _cross_cell(i, kind, t, pos, vel, omg, tp, tacc, nonaff, cc, img, count, head, nxt, prv, acc,
-                prof, fp, ip, clk):
-    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
-    a = kind // 2
-    up = kind % 2 == 1
-    cell_remove(i, cell_id(cc[i, 0], cc[i, 1], cc[i, 2], ip), head, nxt, prv)
-    n_a = ip[NCX + a]
-    c = cc[i, a] + (1 if up else -1)
-    wrapped = c >= n_a or c < 0
-    if wrapped:
-        sgn = 1 if c >= n_a else -1
-        c = 0 if sgn > 0 else n_a - 1
-        la = fp[LX + a]
-        pos[i, a] -= sgn * la
-        img[i, a] += sgn
-        # the stored position now refers to another image: events predicted against the old one
-        # (they store an image shift) are stale
-        count[i] += 1
-        if a == 1 and fp[GAMMA] > 0.0:
-            # Lees–Edwards: leaving through the top, re-enter at the bottom shifted by −δ in x
-            # with v_x − γ̇L_y (and the reverse through the bottom)
-            LE.cross_y(pos, vel, i, sgn, LE.offset(t, fp, clk), fp)
-            lx = fp[LX]
-            wrap = math.floor(pos[i, 0] / lx)
-            if wrap != 0.0:
-                pos[i, 0] -= wrap * lx
-                img[i, 0] += int(wrap)
-            cx = int(math.floor(pos[i, 0] / fp[WX]))
-            cc[i, 0] = min(max(cx, 0), ip[NCX] - 1)
-    cc[i, a] = c
-    cell_insert(i, cell_id(cc[i, 0], cc[i, 1], cc[i, 2], ip), head, nxt, prv)
-    return wrapped
 
 
 @njit(cache=True)
-def _rebase(P, E, Q):
-    """Shift all times so that now is 0.  Returns True when δ was also folded back by a multiple
-    of L_x (every ~64 box lengths of offset), which invalidates the image shifts stored with the
-    scheduled events: the caller must then re-predict every particle."""
-    pos, tp, tacc, tlast = P.pos, P.tp, P.tacc, P.tlast
-    ev_t, ev_img = E.ev_t, E.ev_img
-    fp, clk = Q.fp, Q.clk
+def _rebase(P, C, E, Q):
+    """Shift all times so that now is 0, fold δ back into [0, L_x) (separations are taken to
+    the nearest image) and put the centres in the cells of the new epoch."""
+    pos, tp, tb, tacc, tlast = P.pos, P.tp, P.tb, P.tacc, P.tlast
+    ev_t = E.ev_t
+    fp, ip, clk = Q.fp, Q.ip, Q.clk
     t0 = clk[T_NOW]
     n = pos.shape[0]
     for i in range(n):
         tp[i] -= t0
+        tb[i] -= t0
         tacc[i] -= t0
         tlast[i] -= t0
         ev_t[i] -= t0
-        ev_img[i, 5] -= t0
-        ev_img[i, 6] -= t0
     d = LE.offset(t0, fp, clk)
     lx = fp[LX]
-    folded = False
-    if d > FOLD_BOXES * lx:
-        d -= lx * math.floor(d / lx)
-        folded = True
-    clk[DELTA0] = d
+    clk[DELTA0] = d - lx * math.floor(d / lx)
     clk[T_OFFSET] += t0
     clk[T_NOW] = 0.0
-    return folded
+    NB.rekey(C.ctr, tb, C.head, C.nxt, fp, ip)
 
 
 @njit(cache=True)
 def predict_all(t, P, C, E, Q):
     """Predict every particle's event from time t and rebuild the heap (its shape as if the
     particles were in their original order, so that ties pop in the same order)."""
-    pos, vel, tp, count = P.pos, P.vel, P.tp, P.count
-    cc, head, nxt = C.cc, C.head, C.nxt
-    ev_t, ev_kind, ev_j, ev_jc, ev_img = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.ev_img
-    fp, ip, clk = Q.fp, Q.ip, Q.clk
+    pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
+    ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
+    fp, clk = Q.fp, Q.clk
     for i in range(pos.shape[0]):
-        predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img, count, fp,
-                ip, clk)
+        predict(i, t, pos, vel, tp, tb, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                fp, clk)
     heap_build_order(E.heap, E.hpos, E.ev_t, original_order(P.label))
 
 
@@ -666,13 +448,16 @@ def _remap(a, inv):
             a[k] = inv[a[k]]
 
 
+
+
 @njit(cache=True)
 def resort(P, C, E):
-    """Renumber the particles in cell order, so that neighbours in space are neighbours in memory
-    as the run mixes them (the cost per event then stays flat in N).
+    """Renumber the particles in the order of their centres' cells, so that neighbours in space
+    are neighbours in memory as the run mixes them (the cost per event then stays flat in N).
 
-    A pure relabelling: the heap keeps its shape and every cell list its order, so the events
-    and their order are unchanged; ``P.label`` keeps each particle's original number.
+    A pure relabelling: the heap keeps its shape and every cell list and neighbour list its
+    order, so the events and their order are unchanged; ``P.label`` keeps each particle's
+    original number.
     """
     n = P.pos.shape[0]
     head, nxt = C.head, C.nxt
@@ -689,27 +474,30 @@ def resort(P, C, E):
         inv[perm[k]] = k
     _permute(P.pos, perm)
     _permute(P.vel, perm)
+    _permute(P.tp, perm)
+    _permute(P.tb, perm)
     _permute(P.omg, perm)
     _permute(P.nonaff, perm)
-    _permute(P.tp, perm)
     _permute(P.tacc, perm)
     _permute(P.tlast, perm)
     _permute(P.rapid, perm)
     _permute(P.count, perm)
     _permute(P.img, perm)
     _permute(P.label, perm)
-    _permute(C.cc, perm)
+    _permute(C.ctr, perm)
     _permute(C.nxt, perm)
     _remap(C.nxt, inv)
-    _permute(C.prv, perm)
-    _remap(C.prv, inv)
     _remap(C.head, inv)
+    _permute(C.nbr, perm)
+    _permute(C.nn, perm)
+    for i in range(n):
+        for q in range(C.nn[i]):
+            C.nbr[i, q] = inv[C.nbr[i, q]]
     _permute(E.ev_t, perm)
     _permute(E.ev_kind, perm)
     _permute(E.ev_j, perm)
     _remap(E.ev_j, inv)
     _permute(E.ev_jc, perm)
-    _permute(E.ev_img, perm)
     _permute(E.hpos, perm)
     _remap(E.heap, inv)
 
@@ -722,13 +510,14 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
 
     The containers are unpacked once here: the per-event helpers take plain arrays (passing the
     containers down costs ~20 % per event)."""
-    pos, vel, omg, tp, tacc, nonaff = P.pos, P.vel, P.omg, P.tp, P.tacc, P.nonaff
+    pos, vel, omg, tp, tb, tacc, nonaff = P.pos, P.vel, P.omg, P.tp, P.tb, P.tacc, P.nonaff
     tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
-    cc, head, nxt, prv = C.cc, C.head, C.nxt, C.prv
-    ev_t, ev_kind, ev_j, ev_jc, ev_img = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.ev_img
+    ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
+    ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
     heap, hpos = E.heap, E.hpos
     acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
     fp, ip, clk = Q.fp, Q.ip, Q.clk
+    scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
         i = heap[0]
         t = ev_t[i]
@@ -746,39 +535,37 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                        count, fp, ip, clk)
+                predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                        fp, clk)
                 heap_update(heap, hpos, ev_t, i)
                 continue
-            _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, ev_img, acc,
-                     prof, cnt, diag, fp, ip, clk)
-            predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                    count, fp, ip, clk)
+            _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
+                     cnt, diag, fp, ip, clk)
+            predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
+                    clk)
             heap_update(heap, hpos, ev_t, i)
-            predict(j, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                    count, fp, ip, clk)
+            predict(j, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
+                    clk)
             heap_update(heap, hpos, ev_t, j)
             if cnt[C_STATUS] != 0:
                 break
-        elif kind == EV_HORIZON:
-            cnt[C_HORIZON] += 1
-            predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                    count, fp, ip, clk)
-            heap_update(heap, hpos, ev_t, i)
         else:
-            cnt[C_CELL] += 1
-            if _cross_cell(i, kind, t, pos, vel, omg, tp, tacc, nonaff, cc, img, count, head, nxt,
-                           prv, acc, prof, fp, ip, clk):
-                predict(i, t, pos, vel, tp, cc, head, nxt, ev_t, ev_kind, ev_j, ev_jc, ev_img,
-                        count, fp, ip, clk)
+            cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
+            if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
+                       acc, prof, cnt, fp, ip, clk, scratch):
+                predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                        fp, clk)
+                heap_update(heap, hpos, ev_t, i)
             else:
-                predict_crossing(i, kind // 2, kind % 2 == 1, t, pos, vel, tp, cc, head, nxt,
-                                 ev_t, ev_kind, ev_j, ev_jc, ev_img, count, fp, ip, clk)
-            heap_update(heap, hpos, ev_t, i)
+                # a list is full: smaller shells for everyone
+                cnt[C_GLOBAL] += 1
+                fp[SKIN] *= SKIN_SHRINK
+                if not build_lists(t, P, C, T, Q):
+                    break
+                predict_all(t, P, C, E, Q)
         if t > fp[REBASE]:
             cnt[C_REBASE] += 1
-            if _rebase(P, E, Q):
-                predict_all(0.0, P, C, E, Q)
+            _rebase(P, C, E, Q)
             resort(P, C, E)
     return cnt[C_STATUS]
 
@@ -832,44 +619,44 @@ def snapshot(t, P, Q, out_pos, out_vel, out_na, out_img, out_omg):
         out_img[o, 2] = iz
 
 
+
 @njit(cache=True)
 def min_distance(t, P, C, Q):
-    """Smallest centre distance over all pairs at relative time t (neighbour layers only).
+    """Smallest centre distance over all pairs at relative time t, among the pairs whose shell
+    centres share or neighbour a cell (every pair closer than one diameter is one of them).
 
-    Returns (distance, i, j); pairs further apart than one cell are not seen (distance inf).
+    Returns (distance, i, j); the distance is inf when no pair is that close.
     """
     pos, vel, tp = P.pos, P.vel, P.tp
-    cc, head, nxt = C.cc, C.head, C.nxt
+    ctr, head, nxt = C.ctr, C.head, C.nxt
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     best = INF
     bi = -1
     bj = -1
     n = pos.shape[0]
-    lx = fp[LX]
-    delta = LE.offset(t, fp, clk) if fp[GAMMA] > 0.0 else 0.0
+    delta = NB.image_offset(t, fp, clk)
+    cells = np.empty(9 * max(ip[NCX], 3), np.int64)
     for i in range(n):
         xi = pos[i, 0] + vel[i, 0] * (t - tp[i])
         yi = pos[i, 1] + vel[i, 1] * (t - tp[i])
         zi = pos[i, 2] + vel[i, 2] * (t - tp[i])
-        for oy in range(-1, 2):
-            ny, cross = _wrap(cc[i, 1] + oy, ip[NCY], 1.0)
-            for oz in range(-1, 2):
-                nz, sz = _wrap(cc[i, 2] + oz, ip[NCZ], fp[LZ])
-                for nxc in range(ip[NCX]):
-                    j = head[cell_id(nxc, ny, nz, ip)]
-                    while j >= 0:
-                        if j != i:
-                            dj = t - tp[j]
-                            dx = pos[j, 0] + vel[j, 0] * dj + cross * delta - xi
-                            dx -= lx * math.floor(dx / lx + 0.5)
-                            dy = pos[j, 1] + vel[j, 1] * dj + cross * fp[LY] - yi
-                            dz = pos[j, 2] + vel[j, 2] * dj + sz - zi
-                            d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                            if d < best:
-                                best = d
-                                bi = i
-                                bj = j
-                        j = nxt[j]
+        nc = NB.candidate_cells(NB.epoch_x(ctr, P.tb, i, fp), np.float64(ctr[i, 1]),
+                                np.float64(ctr[i, 2]), t, fp, ip, clk, cells)
+        for q in range(nc):
+            j = head[cells[q]]
+            while j >= 0:
+                if j != i:
+                    dj = t - tp[j]
+                    rx, ry, rz, _, _ = NB.separation(pos[j, 0] + vel[j, 0] * dj - xi,
+                                                     pos[j, 1] + vel[j, 1] * dj - yi,
+                                                     pos[j, 2] + vel[j, 2] * dj - zi, 0.0,
+                                                     delta, fp)
+                    d = math.sqrt(rx * rx + ry * ry + rz * rz)
+                    if d < best:
+                        best = d
+                        bi = i
+                        bj = j
+                j = nxt[j]
     return best, bi, bj
 
 

@@ -3,8 +3,11 @@
 Numba kernels take plain arrays; these constants name their slots.
 """
 # --- fp: float parameters ---------------------------------------------------------------
-LX, LY, LZ, GAMMA, EN, ET, INERTIA, WX, WY, WZ, TC, V0, HORIZON, REBASE = range(14)
-N_FP = 14
+LX, LY, LZ, GAMMA, EN, ET, INERTIA, WX, WY, WZ, TC, V0, HORIZON, REBASE, SKIN, MARGIN = range(16)
+N_FP = 16
+# WX..WZ: width of the cells of the shell centres; SKIN: shell radius δ_s (a particle's neighbour
+# list holds every particle whose centre is within 1 + 2 δ_s of its own); MARGIN: extra x reach m
+# (unused); HORIZON: lifetime H of a list under shear (:mod:`hybridshear.edmd.neighbours`)
 # --- ip: integer parameters -------------------------------------------------------------
 NCX, NCY, NCZ, GUARD, NBINS, ROUGH, MEASURING = range(7)
 N_IP = 7
@@ -12,11 +15,13 @@ N_IP = 7
 T_NOW, DELTA0, T_OFFSET = range(3)
 N_CLK = 3
 # --- cnt: integer counters --------------------------------------------------------------
+# C_CELL: neighbour-list rebuilds on a shell exit; C_HORIZON: rebuilds when a list expires (shear);
+# C_GLOBAL: rebuilds of every list (a list was full: the shell shrinks); C_NNMAX: longest list
 (C_COLL, C_EVENTS, C_OVERLAPS, C_GUARD, C_INVALID, C_CELL, C_STATUS, C_BAD, C_REBASE,
- C_HORIZON, C_RAPID) = range(11)
-N_CNT = 11
+ C_HORIZON, C_RAPID, C_GLOBAL, C_NNMAX) = range(13)
+N_CNT = 13
 # status codes (cnt[C_STATUS])
-ST_OK, ST_COLLAPSE, ST_NAN, ST_BADCONTACT = 0, 1, 2, 3
+ST_OK, ST_COLLAPSE, ST_NAN, ST_BADCONTACT, ST_LISTFULL = 0, 1, 2, 3, 4
 # --- diag: float diagnostics --------------------------------------------------------------
 D_MAXOVERLAP, D_MINDIST = range(2)
 N_DIAG = 2
@@ -38,16 +43,13 @@ N_PROF = 5
 # --- event kinds ------------------------------------------------------------------------
 EV_NONE = -1
 EV_COLLISION = 6
-EV_HORIZON = 7          # re-predict: the Lees–Edwards image window has moved one cell
-# 0..5 are cell crossings: 2*dim + (1 if moving up else 0)
-# --- candidate collision of a particle: ev_j (partner), ev_jc (partner's counter) and ev_img
-# columns: 0–2 image shift (x without δ), 3 image v_x shift, 4 LE layer crossed (−1/0/1),
-# 5 candidate time, 6 horizon of the Lees–Edwards image window
+EV_HORIZON = 7          # rebuild: the list expires (shear: the centres drift apart)
+EV_EXIT = 8             # rebuild: the particle leaves its shell
 
 # --- hot per-particle state: position, velocity and own time in one 64-byte row -------------
-#: columns of the ``hot`` array: x y z at time tp, v_x v_y v_z, tp, (spare); a neighbour scan
-#: touches one cache line per particle
-HOT_POS, HOT_VEL, HOT_TP, N_HOT = 0, 3, 6, 8
+#: columns of the ``hot`` array: x y z at time tp, v_x v_y v_z, tp, tb (when the particle's
+#: neighbour list was built); a neighbour scan touches one cache line per particle
+HOT_POS, HOT_VEL, HOT_TP, HOT_TB, N_HOT = 0, 3, 6, 7, 8
 
 
 def hot_array(n: int):
@@ -59,26 +61,28 @@ def hot_array(n: int):
 
 
 def hot_views(s: dict) -> None:
-    """Set ``pos``, ``vel``, ``tp`` of the state dict to views of its ``hot`` array."""
+    """Set ``pos``, ``vel``, ``tp``, ``tb`` of the state dict to views of its ``hot`` array."""
     h = s["hot"]
     s["pos"] = h[:, HOT_POS:HOT_POS + 3]
     s["vel"] = h[:, HOT_VEL:HOT_VEL + 3]
     s["tp"] = h[:, HOT_TP]
+    s["tb"] = h[:, HOT_TB]
 
 
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------
 from collections import namedtuple  # noqa: E402
 
 #: per-particle state: position at the particle's own time ``tp``, lab velocity, angular velocity,
-#: start of its open accounting interval, non-affine displacement, last collision time, run of
-#: rapid collisions, collision counter (invalidates stale predictions), image counts, original
-#: number (the kernel keeps the particles in spatial order, :func:`~hybridshear.edmd.kernel.resort`)
-Particles = namedtuple("Particles", "pos vel omg tp tacc nonaff tlast rapid count img label")
-#: cell of every particle and the doubly linked cell lists
-Cells = namedtuple("Cells", "cc head nxt prv")
-#: one scheduled event per particle (time, kind, candidate partner, partner counter, image
-#: columns, see below) and the heap over them
-Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc ev_img heap hpos")
+#: build time of its neighbour list ``tb``, start of its open accounting interval, non-affine
+#: displacement, last collision time, run of rapid collisions, collision counter (invalidates
+#: stale predictions), image counts, original number (the kernel keeps the particles in spatial
+#: order, :func:`~hybridshear.edmd.kernel.resort`)
+Particles = namedtuple("Particles", "pos vel omg tp tb tacc nonaff tlast rapid count img label")
+#: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
+#: singly linked lists), the lists (n, K) and their lengths
+Cells = namedtuple("Cells", "ctr head nxt nbr nn")
+#: one scheduled event per particle (time, kind, partner, partner's counter) and the heap
+Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc heap hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")
 #: float and integer parameters, clock

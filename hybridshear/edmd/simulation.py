@@ -47,19 +47,42 @@ EVENT_STEP = (50_000, 2_000, 20_000_000)
 #: scene fields a resumed run may change
 RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc_time", "v0")
 #: the state arrays saved in a checkpoint, in order
-STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "cc", "img", "label",
-         "head", "nxt", "prv", "ev_t", "ev_kind", "ev_j", "ev_jc", "ev_img", "heap", "hpos",
+STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
+         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hpos",
          "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+#: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
+#: shell, :func:`hybridshear.edmd.kernel.build_lists`)
+LIST_ROOM = 24
+#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s)
+SKIN = 0.12
+#: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
+LIST_STRAIN = 0.5
 
 
 class MemoryRefused(SceneError):
     """The scene needs more memory than the machine has available."""
 
 
-#: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time: 8
-#: float64), omg and nonaff (n×3 float64), ev_img (n×7 float64), tacc, tlast, count, ev_t, ev_jc
-#: (8 bytes), cc and img (n×3 int32), rapid, label, nxt, prv, ev_j, heap, hpos (int32), ev_kind (int8)
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 56 + 5 * 8 + 2 * 12 + 7 * 4 + 1
+#: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
+#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t (8 bytes), img (n×3
+#: int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
+#: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
+STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
+
+
+def list_geometry(length: float, n: int) -> tuple[float, int]:
+    """Shell radius and centre cells per side of a box of edge ``length`` with ``n`` particles.
+
+    Separations are taken to the nearest image, so a listed pair must stay closer than half a
+    box, (1 + 4δ_s)(1 + LIST_STRAIN) < L/2; the cells are at least 1 + 2δ_s wide, three or more
+    per side (else one cell holds every particle), at most ``MAX_CELLS_PER_PARTICLE`` per particle.
+    """
+    skin = min(SKIN, 0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
+    ncell = int(math.floor(length / (1.0 + 2.0 * skin + 1e-6)))
+    ncell = min(ncell, max(3, int((MAX_CELLS_PER_PARTICLE * n) ** (1.0 / 3.0))))
+    return skin, (ncell if ncell >= 3 else 1)
+
+
 #: bytes per particle of one snapshot (position, velocity, non-affine, image, omega: n×3 × 8)
 SNAPSHOT_BYTES_PER_PARTICLE = 5 * 24
 #: bytes per particle of the FCC start and the initial velocities (temporary arrays)
@@ -84,7 +107,7 @@ def memory_estimate(scene: Scene, h5md: bool = True) -> int:
     per = STATE_BYTES_PER_PARTICLE + SNAPSHOT_BYTES_PER_PARTICLE + START_BYTES_PER_PARTICLE
     if h5md:
         per += H5MD_BYTES_PER_PARTICLE
-    return int(per * n + 8 * cells_per_side(scene) ** 3)
+    return int(per * n + 4 * list_geometry(box_length(scene), scene.n_particles)[1] ** 3)
 
 
 def available_memory() -> int | None:
@@ -243,15 +266,16 @@ class Simulation:
         fp[L.EN] = scene.e_n
         fp[L.ET] = scene.e_t
         fp[L.INERTIA] = scene.inertia
-        fp[L.WX:L.WZ + 1] = self.box / ncell
+        skin, ngrid = list_geometry(length, n)
+        fp[L.WX:L.WZ + 1] = self.box / ngrid
+        fp[L.SKIN] = skin
         # tc_time is in 1/γ̇ and v0 in γ̇d (Scene): the kernels work in absolute time
         unit = scene.shear_rate if scene.shear_rate > 0 else 1.0
         fp[L.TC] = scene.tc_time / unit
         fp[L.V0] = scene.v0 * unit
-        fp[L.HORIZON] = (fp[L.WX] / (scene.shear_rate * length) if scene.shear_rate > 0
-                         else np.inf)
-        fp[L.REBASE] = 1.0 / unit  # rebase the clock every 1/γ̇
-        ip[L.NCX:L.NCZ + 1] = ncell
+        fp[L.HORIZON] = LIST_STRAIN / unit if scene.shear_rate > 0 else np.inf
+        fp[L.REBASE] = 0.25 / unit  # rebase the clock every 0.25/γ̇ (cells of the epoch)
+        ip[L.NCX:L.NCZ + 1] = ngrid
         ip[L.GUARD] = GUARD_CODES[scene.collapse_guard]
         ip[L.NBINS] = PROFILE_BINS
         ip[L.ROUGH] = 1 if scene.rough else 0
@@ -275,20 +299,20 @@ class Simulation:
         s["tacc"] = np.zeros(n)
         s["nonaff"] = np.zeros((n, 3))
         s["tlast"] = np.full(n, -1e300)
-        # indices, cells and image counts in 32 bits (memory per particle; N < 2³¹)
+        # indices, counters and image counts in 32 bits (memory per particle; N < 2³¹)
         s["rapid"] = np.zeros(n, dtype=np.int32)
-        s["count"] = np.zeros(n, dtype=np.int64)
-        s["cc"] = np.zeros((n, 3), dtype=np.int32)
+        s["count"] = np.zeros(n, dtype=np.int32)
         s["img"] = np.zeros((n, 3), dtype=np.int32)
         s["label"] = np.arange(n, dtype=np.int32)
-        s["head"] = np.full(ncell ** 3, -1, dtype=np.int32)
+        s["ctr"] = np.zeros((n, 3), dtype=np.float32)
+        s["head"] = np.full(ngrid ** 3, -1, dtype=np.int32)
         s["nxt"] = np.full(n, -1, dtype=np.int32)
-        s["prv"] = np.full(n, -1, dtype=np.int32)
+        s["nbr"] = np.zeros((n, LIST_ROOM), dtype=np.int32)
+        s["nn"] = np.zeros(n, dtype=np.int8)
         s["ev_t"] = np.full(n, np.inf)
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
-        s["ev_jc"] = np.zeros(n, dtype=np.int64)
-        s["ev_img"] = np.zeros((n, 7))
+        s["ev_jc"] = np.zeros(n, dtype=np.int32)
         s["heap"] = np.zeros(n, dtype=np.int32)
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
@@ -296,12 +320,16 @@ class Simulation:
         s["cnt"] = np.zeros(L.N_CNT, dtype=np.int64)
         s["diag"] = np.array([0.0, np.inf])
         self.s = s
-        kp, kc, _, _, kq = L.pack(s)
-        K.build_cells(kp, kc, kq)
+        kp, kc, _, kt, kq = L.pack(s)
+        built = K.build_lists(0.0, kp, kc, kt, kq)
         dmin, i, j = K.min_distance(0.0, kp, kc, kq)
         if dmin < 1.0 - 1e-12:
             raise OverlapError(f"initial state: particles {i} and {j} overlap (distance "
                                f"{dmin:.6g} < 1 diameter); allowed only non-overlapping states")
+        if not built:
+            raise SceneError(f"phi={scene.phi} is invalid for this start: more than "
+                             f"{LIST_ROOM} neighbours within a shell of {K.SKIN_MIN} diameters")
+        s["cnt"][L.C_GLOBAL] = 0  # shrinking the shells to fit the start is not a rebuild
         self._predict_all()
         self.blocks: list[np.ndarray] = []
         self.prof_blocks: list[np.ndarray] = []
@@ -732,10 +760,13 @@ class Simulation:
             "collapse_guard": self.scene.collapse_guard,
             "collapse_guard_collisions": int(c[L.C_GUARD]),
             "invalid_events": int(c[L.C_INVALID]),
-            "cell_crossings": int(c[L.C_CELL]),
+            "list_rebuilds": int(c[L.C_CELL]),
             "horizon_events": int(c[L.C_HORIZON]),
+            "global_list_rebuilds": int(c[L.C_GLOBAL]),
+            "longest_list": int(c[L.C_NNMAX]),
+            "shell_radius": float(self.s["fp"][L.SKIN]),
             "rebases": int(c[L.C_REBASE]),
-            "cells_per_side": int(self.s["ip"][L.NCX]),
+            "list_cells_per_side": int(self.s["ip"][L.NCX]),
             "box": self.box.tolist(),
             "time": self.time,
             "strain": self.time * self.scene.shear_rate,

@@ -1,0 +1,295 @@
+"""Neighbour lists with shells, exact under Lees–Edwards shear (Numba).
+
+Every particle i has a shell: a sphere of radius δ_s (``fp[SKIN]``) around its centre c_i, its
+position when the list was last built (Smallenburg, Eur. Phys. J. E 45, 22 (2022)).  Its list holds
+every j with |c_i − c_j| < 1 + 2δ_s, kept symmetric (j in i's list ⇔ i in j's).  While both stay in
+their shells |r_i − r_j| ≥ |c_i − c_j| − 2δ_s, so a pair not in the lists cannot touch: the list is
+rebuilt only when its particle leaves its shell (an event of that particle alone), and neither cell
+crossings nor 27-cell scans are needed between rebuilds.  The centres sit in cells of width ≥
+1 + 2δ_s that change only at a rebuild.
+
+Shear: a shell moves with the flow at its centre's height, c_x(t) = c_x(t_b) + γ̇ c_y (t − t_b), so that a
+particle leaves it by its peculiar motion only (not by streaming at γ̇y).  The centres of a pair then
+drift apart in x at γ̇Δy, Δy their y separation; across the Lees–Edwards boundary (Lees & Edwards,
+J. Phys. C 5, 1921 (1972)) the image above moves with the flow at y + L_y, so the same holds for
+every pair.  A pair is therefore listed when its centres come within 1 + 2δ_s at any time of the
+next H (``fp[HORIZON]``: a window stretched by γ̇ΔyH in x), and every list expires H after it was
+built (``tb + H``).  The relation of a pair is set at the last rebuild of either partner, and that one
+rebuilds within H, so the lists stay exact.  The cells hold the centres by their x at the start of
+the clock's epoch, X = c_x(t) − γ̇ c_y t, fixed between rebuilds; in X the image above the box is
+shifted by the constant δ₀ of the epoch.  Separations are taken to the nearest image with the
+offset δ(t) of the moment (:func:`separation`); positions are folded back into the box at each
+rebuild.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hybridshear.edmd import lees_edwards as LE
+from hybridshear.edmd.layout import (
+    C_NNMAX, DELTA0, GAMMA, HORIZON, LX, LY, LZ, NCX, NCY, NCZ, SKIN, WX, WY, WZ,
+)
+
+INF = np.inf
+#: centres closer than 1 + 2δ_s + LIST_TOL are listed (rounding of the centre distance)
+LIST_TOL = 1e-7
+
+
+# ------------------------------------------------------------------------------ geometry --
+@njit(cache=True, inline="always")
+def separation(rx, ry, rz, vx, delta, fp):
+    """Nearest image of a separation r = r_j − r_i (and relative v_x) with Lees–Edwards in y.
+
+    Returns (rx, ry, rz, vx, cross): cross = +1 when j's image above the box is meant (shifted
+    +δ in x, moving +γ̇L_y), −1 the image below, 0 none.
+    """
+    ly = fp[LY]
+    cross = 0
+    if ry > 0.5 * ly:
+        ry -= ly
+        rx -= delta
+        vx -= fp[GAMMA] * ly
+        cross = -1
+    elif ry < -0.5 * ly:
+        ry += ly
+        rx += delta
+        vx += fp[GAMMA] * ly
+        cross = 1
+    lx = fp[LX]
+    if rx > 0.5 * lx or rx < -0.5 * lx:
+        rx -= lx * math.floor(rx / lx + 0.5)
+    lz = fp[LZ]
+    if rz > 0.5 * lz or rz < -0.5 * lz:
+        rz -= lz * math.floor(rz / lz + 0.5)
+    return rx, ry, rz, vx, cross
+
+
+@njit(cache=True, inline="always")
+def image_offset(t, fp, clk):
+    """The Lees–Edwards offset δ(t) (0 without shear)."""
+    return LE.offset(t, fp, clk) if fp[GAMMA] > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def centre_x(ctr, tb, i, t, fp):
+    """x of particle i's shell centre at time t (it moves with the flow at its height)."""
+    g = fp[GAMMA]
+    if g > 0.0:
+        return np.float64(ctr[i, 0]) + g * np.float64(ctr[i, 1]) * (t - tb[i])
+    return np.float64(ctr[i, 0])
+
+
+@njit(cache=True, inline="always")
+def listed(ci0, ci1, ci2, cj0, cj1, cj2, delta, fp):
+    """True when the pair of centres ci, cj (at the same time) belongs in the lists: they come
+    within 1 + 2δ_s of each other within the next H as they drift apart at γ̇Δy in x."""
+    rx, ry, rz, _, _ = separation(cj0 - ci0, cj1 - ci1, cj2 - ci2, 0.0, delta, fp)
+    a = fp[GAMMA] * ry * fp[HORIZON] if fp[GAMMA] > 0.0 else 0.0
+    # the smallest |rx + s| over s between 0 and a
+    if a > 0.0:
+        if rx < 0.0:
+            rx = rx + a if rx < -a else 0.0
+    elif a < 0.0:
+        if rx > 0.0:
+            rx = rx + a if rx > -a else 0.0
+    r = 1.0 + 2.0 * fp[SKIN] + LIST_TOL
+    return rx * rx + ry * ry + rz * rz < r * r
+
+
+@njit(cache=True, inline="always")
+def exit_time(px, py, pz, vx, vy, vz, t, fp):
+    """When a particle at p from its centre (|p| < δ_s) moving with v relative to it leaves its
+    shell."""
+    v2 = vx * vx + vy * vy + vz * vz
+    if v2 <= 0.0:
+        return INF
+    s = fp[SKIN]
+    c = px * px + py * py + pz * pz - s * s
+    if c >= 0.0:
+        return t
+    b = px * vx + py * vy + pz * vz
+    d = math.sqrt(b * b - v2 * c)
+    # the positive root of v² τ² + 2bτ + c = 0 (c < 0), in the form without cancellation
+    return t + (-c / (b + d) if b > 0.0 else (d - b) / v2)
+
+
+# --------------------------------------------------------------------------------- cells --
+@njit(cache=True, inline="always")
+def cell_of(x, c1, c2, fp, ip):
+    """Cell of a centre with epoch x ``x`` (any real: folded) and height, depth c1, c2."""
+    lx = fp[LX]
+    xf = x - lx * math.floor(x / lx)
+    cx = min(max(int(math.floor(xf / fp[WX])), 0), ip[NCX] - 1)
+    cy = min(max(int(math.floor(c1 / fp[WY])), 0), ip[NCY] - 1)
+    cz = min(max(int(math.floor(c2 / fp[WZ])), 0), ip[NCZ] - 1)
+    return cx, cy, cz
+
+
+@njit(cache=True, inline="always")
+def epoch_x(ctr, tb, i, fp):
+    """The x of i's centre at the start of the clock's epoch (t = 0): its cell coordinate."""
+    g = fp[GAMMA]
+    if g > 0.0:
+        return np.float64(ctr[i, 0]) - g * np.float64(ctr[i, 1]) * tb[i]
+    return np.float64(ctr[i, 0])
+
+
+@njit(cache=True, inline="always")
+def cell_id(cx, cy, cz, ip):
+    return (cx * ip[NCY] + cy) * ip[NCZ] + cz
+
+
+@njit(cache=True)
+def cell_insert(i, c, head, nxt):
+    nxt[i] = head[c]
+    head[c] = i
+
+
+@njit(cache=True)
+def cell_remove(i, c, head, nxt):
+    p = head[c]
+    if p == i:
+        head[c] = nxt[i]
+        return
+    while p >= 0:
+        q = nxt[p]
+        if q == i:
+            nxt[p] = nxt[i]
+            return
+        p = q
+
+
+@njit(cache=True, inline="always")
+def _wrap(c, n):
+    if c < 0:
+        return c + n, -1
+    if c >= n:
+        return c - n, 1
+    return c, 0
+
+
+@njit(cache=True)
+def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
+    """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
+    epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
+    9·max(ncx, 3))."""
+    ncx, ncy, ncz = ip[NCX], ip[NCY], ip[NCZ]
+    if ncx < 3:  # one cell holds everything
+        out[0] = 0
+        return 1
+    _, cy, cz = cell_of(x, c1, c2, fp, ip)
+    r = 1.0 + 2.0 * fp[SKIN] + LIST_TOL
+    g = fp[GAMMA]
+    # a listed partner is within r + γ̇ r H in x now, and within γ̇ r |t| more in epoch x
+    reach = r + (g * r * (fp[HORIZON] + abs(t)) if g > 0.0 else 0.0)
+    wx = fp[WX]
+    k = 0
+    for oy in range(-1, 2):
+        ny, cross = _wrap(cy + oy, ncy)
+        # across the y boundary the layer is the opposite one, shifted by cross·δ₀ in epoch x
+        x0 = x - cross * clk[DELTA0] if (cross != 0 and g > 0.0) else x
+        k0 = int(math.floor((x0 - reach) / wx))
+        k1 = int(math.floor((x0 + reach) / wx))
+        if k1 - k0 + 1 >= ncx:
+            k0 = 0
+            k1 = ncx - 1
+        for kk in range(k0, k1 + 1):
+            nx = kk % ncx
+            for oz in range(-1, 2):
+                nz, _ = _wrap(cz + oz, ncz)
+                out[k] = cell_id(nx, ny, nz, ip)
+                k += 1
+    return k
+
+
+# --------------------------------------------------------------------------------- lists --
+@njit(cache=True, inline="always")
+def _unlist(i, j, nbr, nn):
+    """Remove i from j's list (order of the rest kept but for the last entry, moved in)."""
+    m = nn[j] - 1
+    for k in range(m + 1):
+        if nbr[j, k] == i:
+            nbr[j, k] = nbr[j, m]
+            nn[j] = m
+            return
+
+
+@njit(cache=True)
+def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+    """Give particle i (its state at time t, folded into the box) a new shell centred on its
+    position and a new list; the pairs are updated on both sides.  Returns False when a list is
+    full (the caller then rebuilds every list with a smaller shell)."""
+    for k in range(nn[i]):
+        _unlist(i, nbr[i, k], nbr, nn)
+    nn[i] = 0
+    ox, oy, oz = cell_of(epoch_x(ctr, tb, i, fp), ctr[i, 1], ctr[i, 2], fp, ip)
+    cell_remove(i, cell_id(ox, oy, oz, ip), head, nxt)
+    ctr[i, 0] = pos[i, 0]
+    ctr[i, 1] = pos[i, 1]
+    ctr[i, 2] = pos[i, 2]
+    tb[i] = t
+    return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
+
+
+@njit(cache=True)
+def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+    """List i (centre built at t) against every centre in the cells (both sides), then put i
+    in its cell."""
+    kmax = nbr.shape[1]
+    delta = image_offset(t, fp, clk)
+    c0 = np.float64(ctr[i, 0])
+    c1 = np.float64(ctr[i, 1])
+    c2 = np.float64(ctr[i, 2])
+    xe = epoch_x(ctr, tb, i, fp)
+    nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    ok = True
+    for q in range(nc):
+        j = head[scratch[q]]
+        while j >= 0:
+            if j != i and listed(c0, c1, c2, centre_x(ctr, tb, j, t, fp), ctr[j, 1], ctr[j, 2],
+                                 delta, fp):
+                if nn[i] >= kmax or nn[j] >= kmax:
+                    ok = False
+                else:
+                    nbr[i, nn[i]] = j
+                    nn[i] += 1
+                    nbr[j, nn[j]] = i
+                    nn[j] += 1
+                    if nn[j] > cnt[C_NNMAX]:
+                        cnt[C_NNMAX] = nn[j]
+            j = nxt[j]
+    if nn[i] > cnt[C_NNMAX]:
+        cnt[C_NNMAX] = nn[i]
+    cx, cy, cz = cell_of(xe, c1, c2, fp, ip)
+    cell_insert(i, cell_id(cx, cy, cz, ip), head, nxt)
+    return ok
+
+
+@njit(cache=True)
+def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
+    """Build every shell and list from scratch at time t (positions folded, at time t), the
+    particles taken in ``order``.  Returns False when a list overflowed."""
+    head[:] = -1
+    nn[:] = 0
+    scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
+    ok = True
+    for i in order:
+        ctr[i, 0] = pos[i, 0]
+        ctr[i, 1] = pos[i, 1]
+        ctr[i, 2] = pos[i, 2]
+        tb[i] = t
+        if not _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+            ok = False
+    return ok
+
+
+@njit(cache=True)
+def rekey(ctr, tb, head, nxt, fp, ip):
+    """Put every centre back in its cell (after the epoch changed: the cells key epoch x)."""
+    head[:] = -1
+    for i in range(ctr.shape[0] - 1, -1, -1):
+        cx, cy, cz = cell_of(epoch_x(ctr, tb, i, fp), ctr[i, 1], ctr[i, 2], fp, ip)
+        cell_insert(i, cell_id(cx, cy, cz, ip), head, nxt)
