@@ -90,11 +90,81 @@ def test_resort_is_a_pure_relabelling():
     a2 = a.run(progress=False)
     b2 = b.run(progress=False)
     assert a2["observables"] == b2["observables"] and a2["errors"] == b2["errors"]
-    # in memory, cell-ordered particles follow the cells
+    # in memory, cell-ordered particles follow the cells of their shell centres
     p, c, e, _, _ = a.kstate
     K.resort(p, c, e)
-    cid = (a.s["cc"][:, 0] * a.s["ip"][L.NCY] + a.s["cc"][:, 1]) * a.s["ip"][L.NCZ] + a.s["cc"][:, 2]
+    cid = _centre_cells(a)
     assert np.all(np.diff(cid) >= 0)
+
+
+def _centre_cells(sim):
+    """Cell ids of the shell centres, computed here from their definition (epoch x)."""
+    s = sim.s
+    fp, ip = s["fp"], s["ip"]
+    g = fp[L.GAMMA]
+    ctr = s["ctr"].astype(float)
+    x = ctr[:, 0] - g * ctr[:, 1] * s["tb"] if g > 0 else ctr[:, 0]
+    x = x % fp[L.LX]
+    cx = np.clip(np.floor(x / fp[L.WX]).astype(int), 0, ip[L.NCX] - 1)
+    cy = np.clip(np.floor(ctr[:, 1] / fp[L.WY]).astype(int), 0, ip[L.NCY] - 1)
+    cz = np.clip(np.floor(ctr[:, 2] / fp[L.WZ]).astype(int), 0, ip[L.NCZ] - 1)
+    return (cx * ip[L.NCY] + cy) * ip[L.NCZ] + cz
+
+
+def _nearest(d, box, delta):
+    """Nearest Lees–Edwards image of separations d (n, 3) (written here, not the kernel's)."""
+    d = d.copy()
+    up = d[:, 1] > box[1] / 2
+    dn = d[:, 1] < -box[1] / 2
+    d[up, 1] -= box[1]
+    d[up, 0] -= delta
+    d[dn, 1] += box[1]
+    d[dn, 0] += delta
+    for a in (0, 2):
+        d[:, a] -= box[a] * np.round(d[:, a] / box[a])
+    return d
+
+
+@pytest.mark.parametrize("kw", [dict(phi=0.5, e_n=0.9, e_t=-1.0, n_particles=500, seed=3),
+                                dict(phi=0.62, e_n=0.95, e_t=0.4, n_particles=256, seed=4),
+                                dict(phi=0.45, e_n=1.0, shear_rate=0.0, n_particles=500,
+                                     seed=5)])
+def test_neighbour_lists_hold_every_pair_that_can_meet(kw):
+    # brute force over all pairs at several moments: every particle is inside its shell, the
+    # lists are symmetric and hold every pair whose centres are closer than 1 + 2 δ_s (through
+    # the Lees–Edwards boundary too), so no pair closer than one diameter can be missed
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.scene import Scene
+    sim = Simulation(Scene(equilibrate=10, produce=10, **kw))
+    n = sim.scene.n_particles
+    iu, ju = np.triu_indices(n, 1)
+    for _ in range(4):
+        sim.advance_collisions(3 * n)
+        s = sim.s
+        t = s["clk"][L.T_NOW]
+        g = s["fp"][L.GAMMA]
+        skin = s["fp"][L.SKIN]
+        box = s["fp"][[L.LX, L.LY, L.LZ]]
+        delta = sim.lees_edwards_offset if g > 0 else 0.0
+        x = s["pos"] + s["vel"] * (t - s["tp"])[:, None]
+        ctr = s["ctr"].astype(float)
+        c = ctr.copy()
+        if g > 0:
+            c[:, 0] += g * ctr[:, 1] * (t - s["tb"])
+        assert np.max(np.linalg.norm(x - c, axis=1)) <= skin * (1 + 1e-9)
+        nbr, nn = s["nbr"], s["nn"]
+        lists = [set(nbr[i, :nn[i]].tolist()) for i in range(n)]
+        for i in range(n):
+            assert len(lists[i]) == nn[i] and i not in lists[i]
+            assert all(i in lists[j] for j in lists[i])
+        dc = np.linalg.norm(_nearest(c[ju] - c[iu], box, delta), axis=1)
+        close = np.nonzero(dc < 1 + 2 * skin)[0]
+        assert close.size > n  # the test sees many such pairs
+        for k in close:
+            assert ju[k] in lists[iu[k]], (iu[k], ju[k], dc[k])
+        dx = np.linalg.norm(_nearest(x[ju] - x[iu], box, delta), axis=1)
+        assert dx.min() > 1 - 1e-9
+    assert sim.diagnostics["overlaps"] == 0
 
 
 def test_lees_edwards_fold_and_unwrap_are_inverse():
@@ -106,3 +176,30 @@ def test_lees_edwards_fold_and_unwrap_are_inverse():
         assert iy == f and 0.0 <= yy < ly
         assert vx == pytest.approx(0.3 - f * gamma * ly)
         assert LE.unwrap_x(np.array([x]), 0, iy, lx, delta)[0] == pytest.approx(1.0)
+
+
+def _reference_tool():
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("edmd_engine_reference",
+                                                  root / "tools" / "edmd_engine_reference.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, root / "tests" / "data" / "edmd_cell_engine_reference.json"
+
+
+@pytest.mark.slow
+def test_agrees_with_the_cell_engine():
+    # the neighbour-list engine against the numbers the cell engine (commit cf58396, 27-cell
+    # predictions and cell-crossing events) gave on the same scenes: T, pressure, P_xy and the
+    # collision rate within 2 combined standard errors (another seed path, the same physics)
+    import json
+    tool, ref_path = _reference_tool()
+    ref = json.loads(ref_path.read_text())["scenes"]
+    new = tool.run()
+    z = tool.z_scores(new, ref)
+    assert set(z) == set(tool.SCENES)
+    bad = {(s, k): round(v, 2) for s, row in z.items() for k, v in row.items() if abs(v) >= 2}
+    assert not bad, z
+    assert all(new[s]["overlaps"] == 0 for s in new)

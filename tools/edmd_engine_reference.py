@@ -51,7 +51,11 @@ def run(names=None) -> dict:
 
 
 def z_scores(a: dict, b: dict) -> dict:
-    """{scene: {obs: z}}: (a − b) / sqrt(σa² + σb²) over the scenes and observables of both."""
+    """{scene: {obs: z}}: (a − b) / sqrt(σa² + σb²) over the scenes and observables of both.
+
+    An observable fixed by a conservation law (the elastic T, exact up to rounding: its block
+    errors are ~1e-14) is compared to a relative 1e-9 instead: σ is at least 1e-9 |b|.
+    """
     z = {}
     for name in a:
         if name not in b:
@@ -59,7 +63,7 @@ def z_scores(a: dict, b: dict) -> dict:
         z[name] = {}
         for k in OBSERVABLES:
             (va, ea), (vb, eb) = a[name][k], b[name][k]
-            s = math.hypot(ea, eb)
+            s = max(math.hypot(ea, eb), 1e-9 * abs(vb))
             z[name][k] = (va - vb) / s if s > 0 else (0.0 if va == vb else math.inf)
     return z
 

@@ -42,7 +42,6 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int) -> dict:
     sim = Simulation(scene)
     sim.advance_collisions(int(warm * scene.n_particles / 2))
     cnt = sim.s["cnt"]
-    from hybridshear.edmd import layout as L
     e0, c0coll = int(cnt[L.C_EVENTS]), sim.collisions
     rates, cpu_rates = [], []
     for _ in range(repeats):
@@ -61,29 +60,26 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int) -> dict:
 # ------------------------------------------------------------------------------ profile --
 @njit(cache=True)
 def _predict_every(reps, P, C, E, Q, order):
-    """Full predictions of every particle, in the (random) ``order`` as in a run."""
+    """Full predictions (over the neighbour list) of every particle, in the (random) ``order``
+    as in a run."""
     t = Q.clk[L.T_NOW]
     for _ in range(reps):
         for i in order:
-            K.predict(i, t, P.pos, P.vel, P.tp, C.cc, C.head, C.nxt, E.ev_t, E.ev_kind, E.ev_j,
-                      E.ev_jc, E.ev_img, P.count, Q.fp, Q.ip, Q.clk)
+            K.predict(i, t, P.pos, P.vel, P.tp, P.tb, C.ctr, C.nbr, C.nn, E.ev_t, E.ev_kind,
+                      E.ev_j, E.ev_jc, P.count, Q.fp, Q.clk)
 
 
 @njit(cache=True)
-def _predict_crossings(reps, P, C, E, Q, order):
-    """predict_crossing of every particle whose event is a cell crossing; returns how many."""
+def _rebuild_every(P, C, T, Q, order):
+    """A new shell and list for every particle, in ``order`` (as the shell exits do)."""
     t = Q.clk[L.T_NOW]
-    n = 0
-    kinds = E.ev_kind.copy()
-    for _ in range(reps):
-        for i in order:
-            k = kinds[i]
-            if 0 <= k < 6:
-                K.predict_crossing(i, k // 2, k % 2 == 1, t, P.pos, P.vel, P.tp, C.cc, C.head,
-                                   C.nxt, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.ev_img, P.count,
-                                   Q.fp, Q.ip, Q.clk)
-                n += 1
-    return n
+    scratch = np.empty(9 * max(Q.ip[L.NCX], 3), np.int64)
+    ok = True
+    for i in order:
+        ok &= K.rebuild(i, t, P.pos, P.vel, P.omg, P.tp, P.tb, P.tacc, P.nonaff, P.img, C.ctr,
+                        C.head, C.nxt, C.nbr, C.nn, T.acc, T.prof, T.cnt, Q.fp, Q.ip, Q.clk,
+                        scratch)
+    return ok
 
 
 @njit(cache=True)
@@ -103,9 +99,9 @@ def _cpu(fn, *args) -> tuple[float, object]:
 
 
 def profile(scene: Scene, warm: float, collisions: int) -> dict:
-    """Where a collision's time goes: full predictions, crossing predictions and heap updates
-    timed alone on copies of a warmed-up state, weighted by the event counts of a timed stretch;
-    the rest (collision dynamics, accounting, cell lists, loop) is the difference."""
+    """Where a collision's time goes: full predictions, list rebuilds and heap updates timed
+    alone on copies of a warmed-up state, weighted by the event counts of a timed stretch; the
+    rest (collision dynamics, accounting, loop) is the difference."""
     sim = Simulation(scene)
     sim.advance_collisions(int(warm * scene.n_particles / 2))
     cnt = sim.s["cnt"]
@@ -115,22 +111,25 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     d = {k: int(cnt[k]) - before[k] for k in keys}
     ncoll = d[L.C_COLL]
     n = scene.n_particles
-    per = {"crossings": d[L.C_CELL] / ncoll, "invalid": d[L.C_INVALID] / ncoll,
+    per = {"rebuilds": d[L.C_CELL] / ncoll, "invalid": d[L.C_INVALID] / ncoll,
            "horizon": d[L.C_HORIZON] / ncoll, "events": d[L.C_EVENTS] / ncoll}
     reps = max(1, collisions // n)
-    s2 = {k: v.copy() for k, v in sim.s.items()}
-    kp, kc, ke, _, kq = L.pack(s2)
     order = np.random.default_rng(0).permutation(n)
+
+    def fresh():
+        s2 = {k: v.copy() for k, v in sim.s.items() if k in STATE}
+        L.hot_views(s2)
+        return L.pack(s2)
+
+    kp, kc, ke, kt, kq = fresh()
     _predict_every(1, kp, kc, ke, kq, order)  # compile
     t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order)
     t_pred /= reps * n
-    s2 = {k: v.copy() for k, v in sim.s.items()}
-    kp, kc, ke, _, kq = L.pack(s2)
-    _predict_crossings(1, kp, kc, ke, kq, order)
-    s2 = {k: v.copy() for k, v in sim.s.items()}
-    kp, kc, ke, _, kq = L.pack(s2)
-    t_pc, m = _cpu(_predict_crossings, reps, kp, kc, ke, kq, order)
-    t_pc /= max(m, 1)
+    kp, kc, ke, kt, kq = fresh()
+    _rebuild_every(kp, kc, kt, kq, order[:10])  # compile
+    kp, kc, ke, kt, kq = fresh()
+    t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order)
+    t_reb /= n
     key = sim.s["ev_t"].copy()
     heap, hpos = np.zeros(n, np.int64), np.zeros(n, np.int64)
     finite = key[np.isfinite(key)]
@@ -142,16 +141,16 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     t_heap, _ = _cpu(_heap_churn, m, heap, hpos, key, scale, 2)
     t_heap /= m
     total = c_all / ncoll
-    # full predictions: both partners, invalid events, horizon events (wrapped crossings too,
-    # not counted separately: they are folded into the crossing cost)
-    n_pred = 2.0 + per["invalid"] + per["horizon"]
-    n_heap = 2.0 + per["invalid"] + per["horizon"] + per["crossings"]
-    parts = {"prediction": n_pred * t_pred, "crossing prediction": per["crossings"] * t_pc,
+    # full predictions: both partners, invalid events, and after every rebuild
+    n_reb = per["rebuilds"] + per["horizon"]
+    n_pred = 2.0 + per["invalid"] + n_reb
+    n_heap = 2.0 + per["invalid"] + n_reb
+    parts = {"prediction (neighbour list)": n_pred * t_pred, "list rebuild": n_reb * t_reb,
              "heap": n_heap * t_heap}
-    parts["rest (collide, advance, cells, loop)"] = total - sum(parts.values())
+    parts["rest (collide, advance, loop)"] = total - sum(parts.values())
     return {"n": n, "ns_per_collision": 1e9 * total,
             "parts_ns": {k: 1e9 * v for k, v in parts.items()},
-            "unit_ns": {"predict": 1e9 * t_pred, "predict_crossing": 1e9 * t_pc,
+            "unit_ns": {"predict": 1e9 * t_pred, "rebuild": 1e9 * t_reb,
                         "heap_update": 1e9 * t_heap}, "per_collision": per}
 
 

@@ -222,7 +222,9 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
             jcx, jcx2 = _flight_integrals(vx, vy, vz, y1 + vy * (ta - t1), d, gamma)
             b = bu % nb
             prof[b, P_TIME] += d
-            prof[b, P_VX] += vx * d
+            # a particle outside the box (it is folded back at its next rebuild) counts as its
+            # image inside: v_x − f γ̇ L_y, f = ⌊y/L_y⌋ (Lees–Edwards)
+            prof[b, P_VX] += (vx - (bu // nb) * gamma * fp[LY]) * d
             prof[b, P_C2] += jcx2 + (vy * vy + vz * vz) * d
             prof[b, P_WZ] += omg[i, 2] * d
             prof[b, P_CX] += jcx
