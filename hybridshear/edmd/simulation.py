@@ -54,9 +54,12 @@ STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "labe
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
 #: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s)
-SKIN = 0.12
+SKIN = 0.2
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
+#: the clock is rebased (all times shifted to 0, the centres put in the cells of the new epoch)
+#: every REBASE_TIME / γ̇: the cells' reach grows with the time since
+REBASE_TIME = 0.25
 
 
 class MemoryRefused(SceneError):
@@ -203,6 +206,28 @@ def _plain(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if k in Scene.field_names()}
 
 
+def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
+    """Complete, in place, the arrays of a checkpoint of the cell engine (before the neighbour
+    lists): its particles, clock, counters and accumulators are kept; shells, lists and events
+    come from ``fresh`` (a new state of the scene) and are rebuilt after loading.  The run then
+    continues from the same physical state, though not bit-identically to the cell engine."""
+    try:
+        old_cnt = np.asarray(arrays["cnt"])
+        old_ip = np.asarray(arrays["ip"])
+        cnt = fresh["cnt"].copy()
+        cnt[:old_cnt.shape[0]] = old_cnt
+        ip = fresh["ip"].copy()
+        ip[L.MEASURING] = old_ip[L.MEASURING]
+    except (KeyError, ValueError, IndexError) as exc:
+        raise CheckpointError(f"checkpoint {path}: cell-engine state unreadable ({exc})") from None
+    arrays["cnt"] = cnt
+    arrays["ip"] = ip
+    arrays["fp"] = fresh["fp"].copy()
+    for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap",
+              "hpos"):
+        arrays[k] = fresh[k].copy()
+
+
 class Simulation:
     """Event-driven MD of inelastic hard spheres under Lees–Edwards shear.
 
@@ -274,7 +299,7 @@ class Simulation:
         fp[L.TC] = scene.tc_time / unit
         fp[L.V0] = scene.v0 * unit
         fp[L.HORIZON] = LIST_STRAIN / unit if scene.shear_rate > 0 else np.inf
-        fp[L.REBASE] = 0.25 / unit  # rebase the clock every 0.25/γ̇ (cells of the epoch)
+        fp[L.REBASE] = REBASE_TIME / unit
         ip[L.NCX:L.NCZ + 1] = ngrid
         ip[L.GUARD] = GUARD_CODES[scene.collapse_guard]
         ip[L.NBINS] = PROFILE_BINS
@@ -897,6 +922,9 @@ class Simulation:
             arrays["hot"] = hot
         if "label" not in arrays and "tacc" in arrays:  # before the spatial order: as numbered
             arrays["label"] = np.arange(len(arrays["tacc"]), dtype=np.int32)
+        cell_engine = "nbr" not in arrays and "cc" in arrays
+        if cell_engine:
+            _from_cell_engine(arrays, cls(saved).s, path)
         missing = [k for k in STATE if k not in arrays]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
@@ -940,6 +968,12 @@ class Simulation:
         self.s["fp"][L.TC] = fresh["fp"][L.TC]
         self.s["fp"][L.V0] = fresh["fp"][L.V0]
         self.s["ip"][L.GUARD] = fresh["ip"][L.GUARD]
+        if cell_engine:  # the same particles, new shells and lists, every event predicted
+            kp, kc, _, kt, kq = self.kstate
+            if not K.build_lists(self.s["clk"][L.T_NOW], kp, kc, kt, kq):
+                raise CheckpointError(f"checkpoint {path}: the neighbour lists cannot hold "
+                                      "this state")
+            self._predict_all()
         self.status = "ok"
         self.reason = None
         outputs = header.get("outputs")
