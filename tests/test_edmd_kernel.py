@@ -85,8 +85,12 @@ def test_resort_is_a_pure_relabelling():
     sa, sb = a.snapshot(), b.snapshot()
     for k in ("position", "velocity", "omega", "image", "nonaffine"):
         assert np.array_equal(sa[k], sb[k]), k
-    la = b.s["label"]
-    assert np.array_equal(a.s["count"][la], b.s["count"])
+    def original(sim, k):  # a per-particle array in the input order (the kernel resorts too)
+        out = np.empty_like(sim.s[k])
+        out[sim.s["label"]] = sim.s[k]
+        return out
+
+    assert np.array_equal(original(a, "count"), original(b, "count"))
     a2 = a.run(progress=False)
     b2 = b.run(progress=False)
     assert a2["observables"] == b2["observables"] and a2["errors"] == b2["errors"]
@@ -203,3 +207,28 @@ def test_agrees_with_the_cell_engine():
     bad = {(s, k): round(v, 2) for s, row in z.items() for k, v in row.items() if abs(v) >= 2}
     assert not bad, z
     assert all(new[s]["overlaps"] == 0 for s in new)
+
+
+def test_a_cell_engine_checkpoint_resumes():
+    # tests/data/edmd_cell_engine.ck: written by the cell engine (commit cf58396) mid-production
+    # (N = 108, phi = 0.5, e_n = 0.9, seed 3).  Its particles continue with new shells and lists:
+    # the same positions and velocities at the same time, then a run that finishes cleanly
+    from pathlib import Path
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.io.checkpoint import load_checkpoint
+    path = Path(__file__).parent / "data" / "edmd_cell_engine.ck"
+    _, arrays = load_checkpoint(path, "edmd")
+    hot = arrays["hot"]
+    t = arrays["clk"][L.T_NOW]
+    x = hot[:, 0:3] + hot[:, 3:6] * (t - hot[:, 6])[:, None]  # old layout: pos, vel, tp
+    order = np.empty(len(x), int)
+    order[arrays["label"]] = np.arange(len(x))
+    sim = Simulation.from_checkpoint(path)
+    snap = sim.snapshot()
+    assert sim.collisions == int(arrays["cnt"][L.C_COLL])
+    # the cell engine kept every particle in the box: its positions are the wrapped ones
+    np.testing.assert_allclose(snap["position"], x[order], atol=1e-9)
+    np.testing.assert_allclose(snap["velocity"], hot[order, 3:6], atol=1e-12)
+    doc = sim.run(progress=False)
+    assert doc["status"] != "failed" and doc["diagnostics"]["overlaps"] == 0
+    assert doc["cost"]["collisions"] == sim.plan.total
