@@ -61,6 +61,38 @@ def test_heap_build_order_is_the_heap_of_the_renumbered_particles():
     assert np.all(h2[p2] == np.arange(n))
 
 
+def test_calendar_queue_always_gives_the_earliest_event():
+    # against a plain argmin over all keys, while keys move on, jump far ahead or go to +inf
+    from hybridshear.edmd.calendar import cq_build, cq_top, cq_update
+    rng = np.random.default_rng(3)
+    n = 301
+    key = rng.exponential(1.0, n)
+    key[:3] = np.inf
+    nxt, prv, b = (np.zeros(n, np.int32) for _ in range(3))
+    head = np.zeros(n // 2 + 1, np.int32)
+    cqf, cqi = np.zeros(2), np.array([0, n // 2], np.int64)
+    cq_build(0.0, key, np.arange(n), nxt, prv, b, head, cqf, cqi)
+    for step in range(5000):
+        i = cq_top(key, nxt, head, cqf, cqi)
+        assert key[i] == key.min()
+        r = rng.random()
+        # the popped particle's next event (never before now), sometimes far off or at +inf
+        key[i] += rng.exponential(1.0) if r < 0.9 else (1e3 if r < 0.95 else np.inf)
+        cq_update(i, key, nxt, prv, b, head, cqf, cqi)
+        j = rng.integers(n)  # another particle re-predicted to a time after now
+        if np.isfinite(key[j]) and rng.random() < 0.5:
+            key[j] = key[i] if np.isfinite(key[i]) else key[j]
+            cq_update(j, key, nxt, prv, b, head, cqf, cqi)
+    # every particle sits in exactly one bucket list
+    seen = []
+    for h in head:
+        j = h
+        while j >= 0:
+            seen.append(j)
+            j = nxt[j]
+    assert sorted(seen) == list(range(n))
+
+
 def _sim(**kw):
     from hybridshear.edmd.simulation import Simulation
     from hybridshear.scene import Scene

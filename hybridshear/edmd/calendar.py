@@ -1,10 +1,13 @@
-"""Event calendar: an indexed binary min-heap holding one scheduled event per particle.
+"""Event calendars holding one scheduled event per particle: an indexed binary min-heap and a
+calendar queue (the kernel's: O(1) per event whatever N).
 
 Every particle always has exactly one entry (its earliest predicted event, possibly at +inf), so
-"pop" is "look at the top, process, re-key"; re-keying is O(log N) (Smallenburg, EPJE 45, 22 (2022):
+"pop" is "look at the top, process, re-key"; re-keying the heap is O(log N) (Smallenburg, EPJE 45, 22 (2022):
 one event per particle with invalidation by collision counters).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -87,3 +90,119 @@ def heap_check(heap: np.ndarray, key: np.ndarray) -> bool:
         if key[heap[(s - 1) // 2]] > key[heap[s]]:
             return False
     return True
+
+
+# ------------------------------------------------------------------------ calendar queue --
+# A calendar queue (Brown, Commun. ACM 31, 1220 (1988); for event-driven MD: G. Paul, J. Comput.
+# Phys. 221, 615 (2007)): bucket k holds the events with ⌊(t − base)/w⌋ ≡ k mod nb in a doubly
+# linked list; the next event is the earliest of the current bucket's events of the current year,
+# so that a pop scans a few events and an update is O(1), whatever N.  ``cqf`` = [base, w],
+# ``cqi`` = [current bucket index (absolute), buckets nb]; ``cq_bin[i]`` is i's bucket (nb: the
+# list of events at +inf).
+CQ_BASE, CQ_WIDTH = 0, 1
+CQ_CUR, CQ_NB = 0, 1
+
+
+@njit(cache=True, inline="always")
+def _cq_index(t, cqf):
+    return int(math.floor((t - cqf[CQ_BASE]) / cqf[CQ_WIDTH]))
+
+
+@njit(cache=True)
+def cq_insert(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
+    t = key[i]
+    nb = cqi[CQ_NB]
+    if (t - cqf[CQ_BASE]) / cqf[CQ_WIDTH] < 1e18:  # else (+inf, or beyond int64) the far list
+        k = _cq_index(t, cqf)
+        if k < cqi[CQ_CUR]:
+            k = cqi[CQ_CUR]  # rounding put it before the current bucket: it is due now
+        b = k % nb
+    else:
+        b = nb
+    h = cq_head[b]
+    cq_nxt[i] = h
+    cq_prv[i] = -1
+    if h >= 0:
+        cq_prv[h] = i
+    cq_head[b] = i
+    cq_bin[i] = b
+
+
+@njit(cache=True)
+def cq_remove(i, cq_nxt, cq_prv, cq_bin, cq_head):
+    p = cq_prv[i]
+    q = cq_nxt[i]
+    if p >= 0:
+        cq_nxt[p] = q
+    else:
+        cq_head[cq_bin[i]] = q
+    if q >= 0:
+        cq_prv[q] = p
+
+
+@njit(cache=True)
+def cq_update(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
+    """Move i to the bucket of its new ``key[i]``."""
+    cq_remove(i, cq_nxt, cq_prv, cq_bin, cq_head)
+    cq_insert(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
+
+
+@njit(cache=True)
+def cq_top(key, cq_nxt, cq_head, cqf, cqi):
+    """The particle with the earliest event (ties: the first in its bucket's list); -1 when
+    every event is at +inf."""
+    nb = cqi[CQ_NB]
+    steps = 0
+    while True:
+        cur = cqi[CQ_CUR]
+        j = cq_head[cur % nb]
+        best = -1
+        bt = np.inf
+        while j >= 0:
+            t = key[j]
+            if t < bt and _cq_index(t, cqf) <= cur:
+                bt = t
+                best = j
+            j = cq_nxt[j]
+        if best >= 0:
+            return best
+        steps += 1
+        if steps > nb:
+            # a year without events: jump to the earliest one directly
+            m = np.inf
+            for b in range(nb):
+                j = cq_head[b]
+                while j >= 0:
+                    if key[j] < m:
+                        m = key[j]
+                    j = cq_nxt[j]
+            if not (m < np.inf):  # only the far list: its earliest
+                j = cq_head[nb]
+                best = j
+                while j >= 0:
+                    if key[j] < key[best]:
+                        best = j
+                    j = cq_nxt[j]
+                return best
+            cqi[CQ_CUR] = max(cur, _cq_index(m, cqf))
+            steps = 0
+        else:
+            cqi[CQ_CUR] = cur + 1
+
+
+@njit(cache=True)
+def cq_build(now, key, order, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
+    """Fill the queue from scratch (particles inserted in ``order``) with the bucket width set
+    from the events ahead: about two events per bucket near now."""
+    n = key.shape[0]
+    ahead = key[key < np.inf] - now
+    # the median, not the mean: a few far events (slow particles' shell exits) must not widen
+    # the buckets near now
+    w = np.median(ahead) / n if ahead.shape[0] > 0 else 1.0
+    cqf[CQ_WIDTH] = w if w > 0.0 else 1e-12
+    cqf[CQ_BASE] = now
+    cqi[CQ_CUR] = 0
+    cq_head[:] = -1
+    # insert in reverse, so that each bucket lists its events in ``order``
+    for q in range(n - 1, -1, -1):
+        cq_insert(order[q], key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
