@@ -18,7 +18,7 @@ from numba import njit
 
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
-from hybridshear.edmd.calendar import cq_build, cq_top, cq_update
+from hybridshear.edmd.calendar import heap_build, heap_update
 from hybridshear.edmd.simulation import STATE, Simulation
 from hybridshear.scene import Scene
 
@@ -83,13 +83,13 @@ def _rebuild_every(P, C, T, Q, order):
 
 
 @njit(cache=True)
-def _queue_churn(m, key, E, scale, seed):
+def _heap_churn(m, heap, hpos, key, scale, seed):
     """Pop-and-reschedule: the top's key moves on by an exponential time of mean ``scale``."""
     np.random.seed(seed)
     for _ in range(m):
-        i = cq_top(key, E.cq_nxt, E.cq_head, E.cqf, E.cqi)
+        i = heap[0]
         key[i] += np.random.exponential(scale)
-        cq_update(i, key, E.cq_nxt, E.cq_prv, E.cq_bin, E.cq_head, E.cqf, E.cqi)
+        heap_update(heap, hpos, key, i)
 
 
 def _cpu(fn, *args) -> tuple[float, object]:
@@ -99,7 +99,7 @@ def _cpu(fn, *args) -> tuple[float, object]:
 
 
 def profile(scene: Scene, warm: float, collisions: int) -> dict:
-    """Where a collision's time goes: full predictions, list rebuilds and queue updates timed
+    """Where a collision's time goes: full predictions, list rebuilds and heap updates timed
     alone on copies of a warmed-up state, weighted by the event counts of a timed stretch; the
     rest (collision dynamics, accounting, loop) is the difference."""
     sim = Simulation(scene)
@@ -130,16 +130,15 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     kp, kc, ke, kt, kq = fresh()
     t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order)
     t_reb /= n
-    kp, kc, ke, kt, kq = fresh()
-    key = ke.ev_t
-    now = float(kq.clk[L.T_NOW])
+    key = sim.s["ev_t"].copy()
+    heap, hpos = np.zeros(n, np.int64), np.zeros(n, np.int64)
     finite = key[np.isfinite(key)]
-    scale = float(np.mean(finite - now)) if finite.size else 1.0
-    key[~np.isfinite(key)] = finite.max() if finite.size else now
-    cq_build(now, key, np.arange(n), ke.cq_nxt, ke.cq_prv, ke.cq_bin, ke.cq_head, ke.cqf, ke.cqi)
-    _queue_churn(10, key, ke, scale, 1)
+    scale = float(np.mean(finite - finite.min())) * 2.0 if finite.size else 1.0
+    key[~np.isfinite(key)] = finite.max() if finite.size else 0.0
+    heap_build(heap, hpos, key)
+    _heap_churn(10, heap, hpos, key, scale, 1)
     m = 20 * collisions
-    t_heap, _ = _cpu(_queue_churn, m, key, ke, scale, 2)
+    t_heap, _ = _cpu(_heap_churn, m, heap, hpos, key, scale, 2)
     t_heap /= m
     total = c_all / ncoll
     # full predictions: both partners, invalid events, and after every rebuild
@@ -147,12 +146,12 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     n_pred = 2.0 + per["invalid"] + n_reb
     n_heap = 2.0 + per["invalid"] + n_reb
     parts = {"prediction (neighbour list)": n_pred * t_pred, "list rebuild": n_reb * t_reb,
-             "event queue": n_heap * t_heap}
+             "heap": n_heap * t_heap}
     parts["rest (collide, advance, loop)"] = total - sum(parts.values())
     return {"n": n, "ns_per_collision": 1e9 * total,
             "parts_ns": {k: 1e9 * v for k, v in parts.items()},
             "unit_ns": {"predict": 1e9 * t_pred, "rebuild": 1e9 * t_reb,
-                        "queue pop+update": 1e9 * t_heap}, "per_collision": per}
+                        "heap_update": 1e9 * t_heap}, "per_collision": per}
 
 
 def _print_profile(label: str, pr: dict) -> None:

@@ -26,7 +26,7 @@ from numba import njit
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd import neighbours as NB
-from hybridshear.edmd.calendar import cq_build, cq_top, cq_update
+from hybridshear.edmd.calendar import heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
     C_EVENTS, C_GLOBAL, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
@@ -409,23 +409,19 @@ def _rebase(P, C, E, Q):
     clk[T_OFFSET] += t0
     clk[T_NOW] = 0.0
     NB.rekey(C.ctr, tb, C.head, C.nxt, fp, ip)
-    # the queue anew, its bucket width fitted to the events ahead now
-    cq_build(0.0, ev_t, original_order(P.label), E.cq_nxt, E.cq_prv, E.cq_bin, E.cq_head, E.cqf,
-             E.cqi)
 
 
 @njit(cache=True)
 def predict_all(t, P, C, E, Q):
-    """Predict every particle's event from time t and rebuild the event queue (its lists as if
-    the particles were in their original order, so that ties pop in the same order)."""
+    """Predict every particle's event from time t and rebuild the heap (its shape as if the
+    particles were in their original order, so that ties pop in the same order)."""
     pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
     for i in range(pos.shape[0]):
         predict(i, t, pos, vel, tp, tb, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count,
                 fp, clk)
-    cq_build(t, E.ev_t, original_order(P.label), E.cq_nxt, E.cq_prv, E.cq_bin, E.cq_head, E.cqf,
-             E.cqi)
+    heap_build_order(E.heap, E.hpos, E.ev_t, original_order(P.label))
 
 
 # ------------------------------------------------------------------------ spatial order --
@@ -461,7 +457,7 @@ def resort(P, C, E):
     """Renumber the particles in the order of their centres' cells, so that neighbours in space
     are neighbours in memory as the run mixes them (the cost per event then stays flat in N).
 
-    A pure relabelling: every bucket of the event queue, cell list and neighbour list keeps its
+    A pure relabelling: the heap keeps its shape and every cell list and neighbour list its
     order, so the events and their order are unchanged; ``P.label`` keeps each particle's
     original number.
     """
@@ -504,12 +500,8 @@ def resort(P, C, E):
     _permute(E.ev_j, perm)
     _remap(E.ev_j, inv)
     _permute(E.ev_jc, perm)
-    _permute(E.cq_nxt, perm)
-    _remap(E.cq_nxt, inv)
-    _permute(E.cq_prv, perm)
-    _remap(E.cq_prv, inv)
-    _permute(E.cq_bin, perm)
-    _remap(E.cq_head, inv)
+    _permute(E.hpos, perm)
+    _remap(E.heap, inv)
 
 
 @njit(cache=True)
@@ -524,13 +516,12 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
     ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
-    cq_nxt, cq_prv, cq_bin, cq_head = E.cq_nxt, E.cq_prv, E.cq_bin, E.cq_head
-    cqf, cqi = E.cqf, E.cqi
+    heap, hpos = E.heap, E.hpos
     acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
-        i = cq_top(ev_t, cq_nxt, cq_head, cqf, cqi)
+        i = heap[0]
         t = ev_t[i]
         if t + clk[T_OFFSET] > t_stop_abs:
             clk[T_NOW] = t_stop_abs - clk[T_OFFSET]
@@ -543,21 +534,21 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
         cnt[C_EVENTS] += 1
         kind = ev_kind[i]
         if kind == EV_COLLISION:
-            j = np.int64(ev_j[i])
+            j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
                 predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
                         fp, clk)
-                cq_update(i, ev_t, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
+                heap_update(heap, hpos, ev_t, i)
                 continue
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
             predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
                     clk)
-            cq_update(i, ev_t, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
+            heap_update(heap, hpos, ev_t, i)
             predict(j, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
                     clk)
-            cq_update(j, ev_t, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
+            heap_update(heap, hpos, ev_t, j)
             if cnt[C_STATUS] != 0:
                 break
         else:
@@ -566,7 +557,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
                        acc, prof, cnt, fp, ip, clk, scratch):
                 predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
                         fp, clk)
-                cq_update(i, ev_t, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
+                heap_update(heap, hpos, ev_t, i)
             else:
                 # a list is full: smaller shells for everyone
                 cnt[C_GLOBAL] += 1

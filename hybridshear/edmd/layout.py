@@ -81,10 +81,8 @@ Particles = namedtuple("Particles", "pos vel omg tp tb tacc nonaff tlast rapid c
 #: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
 #: singly linked lists), the lists (n, K) and their lengths
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
-#: one scheduled event per particle (time, kind, partner, partner's counter) and the calendar
-#: queue over them (:mod:`hybridshear.edmd.calendar`: bucket lists, bucket of each particle,
-#: bucket heads, [base, width], [current bucket, buckets])
-Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc cq_nxt cq_prv cq_bin cq_head cqf cqi")
+#: one scheduled event per particle (time, kind, partner, partner's counter) and the heap
+Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc heap hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")
 #: float and integer parameters, clock

@@ -48,8 +48,8 @@ EVENT_STEP = (50_000, 2_000, 20_000_000)
 RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc_time", "v0")
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
-         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "cq_nxt", "cq_prv",
-         "cq_bin", "cq_head", "cqf", "cqi", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hpos",
+         "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
@@ -68,10 +68,9 @@ class MemoryRefused(SceneError):
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
 #: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t (8 bytes), img (n×3
-#: int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, cq_nxt, cq_prv, cq_bin
-#: (int32), the neighbour list (LIST_ROOM int32), nn and ev_kind (int8); the calendar's bucket
-#: heads (one per two particles) come on top
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 9 * 4 + 4 * LIST_ROOM + 2
+#: int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
+#: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
+STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
 def list_geometry(length: float, n: int) -> tuple[float, int]:
@@ -111,8 +110,7 @@ def memory_estimate(scene: Scene, h5md: bool = True) -> int:
     per = STATE_BYTES_PER_PARTICLE + SNAPSHOT_BYTES_PER_PARTICLE + START_BYTES_PER_PARTICLE
     if h5md:
         per += H5MD_BYTES_PER_PARTICLE
-    return int(per * n + 4 * list_geometry(box_length(scene), scene.n_particles)[1] ** 3
-               + 2 * n)
+    return int(per * n + 4 * list_geometry(box_length(scene), scene.n_particles)[1] ** 3)
 
 
 def available_memory() -> int | None:
@@ -225,8 +223,8 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
     arrays["cnt"] = cnt
     arrays["ip"] = ip
     arrays["fp"] = fresh["fp"].copy()
-    for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "cq_nxt",
-              "cq_prv", "cq_bin", "cq_head", "cqf", "cqi"):
+    for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap",
+              "hpos"):
         arrays[k] = fresh[k].copy()
 
 
@@ -340,13 +338,8 @@ class Simulation:
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
-        s["cq_nxt"] = np.full(n, -1, dtype=np.int32)
-        s["cq_prv"] = np.full(n, -1, dtype=np.int32)
-        s["cq_bin"] = np.zeros(n, dtype=np.int32)
-        nbucket = max(n // 2, 1)
-        s["cq_head"] = np.full(nbucket + 1, -1, dtype=np.int32)
-        s["cqf"] = np.array([0.0, 1.0])
-        s["cqi"] = np.array([0, nbucket], dtype=np.int64)
+        s["heap"] = np.zeros(n, dtype=np.int32)
+        s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
         s["cnt"] = np.zeros(L.N_CNT, dtype=np.int64)
