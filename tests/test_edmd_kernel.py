@@ -111,8 +111,8 @@ def test_resort_is_a_pure_relabelling():
     for _ in range(6):
         a.advance_collisions(1000)
         b.advance_collisions(1000)
-        p, c, e, _, _ = b.kstate
-        K.resort(p, c, e)
+        p, c, e, _, q = b.kstate
+        K.resort(p, c, e, q)
         assert not np.array_equal(b.s["label"], np.arange(500))
     sa, sb = a.snapshot(), b.snapshot()
     for k in ("position", "velocity", "omega", "image", "nonaffine"):
@@ -127,10 +127,11 @@ def test_resort_is_a_pure_relabelling():
     b2 = b.run(progress=False)
     assert a2["observables"] == b2["observables"] and a2["errors"] == b2["errors"]
     # in memory, cell-ordered particles follow the cells of their shell centres
-    p, c, e, _, _ = a.kstate
-    K.resort(p, c, e)
-    cid = _centre_cells(a)
-    assert np.all(np.diff(cid) >= 0)
+    p, c, e, _, q = a.kstate
+    K.resort(p, c, e, q)
+    rank = np.empty(len(a.s["head"]), int)
+    rank[K.morton_cells(a.s["ip"])] = np.arange(len(rank))
+    assert np.all(np.diff(rank[_centre_cells(a)]) >= 0)
 
 
 def _centre_cells(sim):

@@ -31,7 +31,7 @@ from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
     C_EVENTS, C_GLOBAL, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
     D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_EXIT, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
-    LX, LY, LZ, MEASURING, NBINS, NCX, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
+    LX, LY, LZ, MEASURING, NBINS, NCX, NCY, NCZ, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
     SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
 )
 
@@ -453,9 +453,27 @@ def _remap(a, inv):
 
 
 @njit(cache=True)
-def resort(P, C, E):
-    """Renumber the particles in the order of their centres' cells, so that neighbours in space
-    are neighbours in memory as the run mixes them (the cost per event then stays flat in N).
+def morton_cells(ip):
+    """Cell ids in Morton (Z) order: the bits of (cx, cy, cz) interleaved, so that cells close in
+    space are close in the order in all three directions."""
+    ncx, ncy, ncz = ip[NCX], ip[NCY], ip[NCZ]
+    code = np.empty(ncx * ncy * ncz, np.int64)
+    for cx in range(ncx):
+        for cy in range(ncy):
+            for cz in range(ncz):
+                m = 0
+                for b in range(21):
+                    m |= (((cx >> b) & 1) << (3 * b + 2)) | (((cy >> b) & 1) << (3 * b + 1)) \
+                        | (((cz >> b) & 1) << (3 * b))
+                code[(cx * ncy + cy) * ncz + cz] = m
+    return np.argsort(code)
+
+
+@njit(cache=True)
+def resort(P, C, E, Q):
+    """Renumber the particles in the Morton order of their centres' cells, so that neighbours in
+    space are neighbours in memory as the run mixes them (the cost per event then stays flat in
+    N).
 
     A pure relabelling: the heap keeps its shape and every cell list and neighbour list its
     order, so the events and their order are unchanged; ``P.label`` keeps each particle's
@@ -465,7 +483,7 @@ def resort(P, C, E):
     head, nxt = C.head, C.nxt
     perm = np.empty(n, np.int64)
     k = 0
-    for c in range(head.shape[0]):
+    for c in morton_cells(Q.ip):
         j = head[c]
         while j >= 0:
             perm[k] = j
@@ -568,7 +586,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
         if t > fp[REBASE]:
             cnt[C_REBASE] += 1
             _rebase(P, C, E, Q)
-            resort(P, C, E)
+            resort(P, C, E, Q)
     return cnt[C_STATUS]
 
 
