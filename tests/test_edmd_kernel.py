@@ -61,6 +61,38 @@ def test_heap_build_order_is_the_heap_of_the_renumbered_particles():
     assert np.all(h2[p2] == np.arange(n))
 
 
+def test_calendar_queue_always_gives_the_earliest_event():
+    # against a plain argmin over all keys, while keys move on, jump far ahead or go to +inf
+    from hybridshear.edmd.calendar import cq_build, cq_top, cq_update
+    rng = np.random.default_rng(3)
+    n = 301
+    key = rng.exponential(1.0, n)
+    key[:3] = np.inf
+    nxt, prv, b = (np.zeros(n, np.int32) for _ in range(3))
+    head = np.zeros(n // 2 + 1, np.int32)
+    cqf, cqi = np.zeros(2), np.array([0, n // 2], np.int64)
+    cq_build(0.0, key, np.arange(n), nxt, prv, b, head, cqf, cqi)
+    for step in range(5000):
+        i = cq_top(key, nxt, head, cqf, cqi)
+        assert key[i] == key.min()
+        r = rng.random()
+        # the popped particle's next event (never before now), sometimes far off or at +inf
+        key[i] += rng.exponential(1.0) if r < 0.9 else (1e3 if r < 0.95 else np.inf)
+        cq_update(i, key, nxt, prv, b, head, cqf, cqi)
+        j = rng.integers(n)  # another particle re-predicted to a time after now
+        if np.isfinite(key[j]) and rng.random() < 0.5:
+            key[j] = key[i] if np.isfinite(key[i]) else key[j]
+            cq_update(j, key, nxt, prv, b, head, cqf, cqi)
+    # every particle sits in exactly one bucket list
+    seen = []
+    for h in head:
+        j = h
+        while j >= 0:
+            seen.append(j)
+            j = nxt[j]
+    assert sorted(seen) == list(range(n))
+
+
 def _sim(**kw):
     from hybridshear.edmd.simulation import Simulation
     from hybridshear.scene import Scene
@@ -79,22 +111,97 @@ def test_resort_is_a_pure_relabelling():
     for _ in range(6):
         a.advance_collisions(1000)
         b.advance_collisions(1000)
-        p, c, e, _, _ = b.kstate
-        K.resort(p, c, e)
+        p, c, e, _, q = b.kstate
+        K.resort(p, c, e, q)
         assert not np.array_equal(b.s["label"], np.arange(500))
     sa, sb = a.snapshot(), b.snapshot()
     for k in ("position", "velocity", "omega", "image", "nonaffine"):
         assert np.array_equal(sa[k], sb[k]), k
-    la = b.s["label"]
-    assert np.array_equal(a.s["count"][la], b.s["count"])
+    def original(sim, k):  # a per-particle array in the input order (the kernel resorts too)
+        out = np.empty_like(sim.s[k])
+        out[sim.s["label"]] = sim.s[k]
+        return out
+
+    assert np.array_equal(original(a, "count"), original(b, "count"))
     a2 = a.run(progress=False)
     b2 = b.run(progress=False)
     assert a2["observables"] == b2["observables"] and a2["errors"] == b2["errors"]
-    # in memory, cell-ordered particles follow the cells
-    p, c, e, _, _ = a.kstate
-    K.resort(p, c, e)
-    cid = (a.s["cc"][:, 0] * a.s["ip"][L.NCY] + a.s["cc"][:, 1]) * a.s["ip"][L.NCZ] + a.s["cc"][:, 2]
-    assert np.all(np.diff(cid) >= 0)
+    # in memory, cell-ordered particles follow the cells of their shell centres
+    p, c, e, _, q = a.kstate
+    K.resort(p, c, e, q)
+    rank = np.empty(len(a.s["head"]), int)
+    rank[K.morton_cells(a.s["ip"])] = np.arange(len(rank))
+    assert np.all(np.diff(rank[_centre_cells(a)]) >= 0)
+
+
+def _centre_cells(sim):
+    """Cell ids of the shell centres, computed here from their definition (epoch x)."""
+    s = sim.s
+    fp, ip = s["fp"], s["ip"]
+    g = fp[L.GAMMA]
+    ctr = s["ctr"].astype(float)
+    x = ctr[:, 0] - g * ctr[:, 1] * s["tb"] if g > 0 else ctr[:, 0]
+    x = x % fp[L.LX]
+    cx = np.clip(np.floor(x / fp[L.WX]).astype(int), 0, ip[L.NCX] - 1)
+    cy = np.clip(np.floor(ctr[:, 1] / fp[L.WY]).astype(int), 0, ip[L.NCY] - 1)
+    cz = np.clip(np.floor(ctr[:, 2] / fp[L.WZ]).astype(int), 0, ip[L.NCZ] - 1)
+    return (cx * ip[L.NCY] + cy) * ip[L.NCZ] + cz
+
+
+def _nearest(d, box, delta):
+    """Nearest Lees–Edwards image of separations d (n, 3) (written here, not the kernel's)."""
+    d = d.copy()
+    up = d[:, 1] > box[1] / 2
+    dn = d[:, 1] < -box[1] / 2
+    d[up, 1] -= box[1]
+    d[up, 0] -= delta
+    d[dn, 1] += box[1]
+    d[dn, 0] += delta
+    for a in (0, 2):
+        d[:, a] -= box[a] * np.round(d[:, a] / box[a])
+    return d
+
+
+@pytest.mark.parametrize("kw", [dict(phi=0.5, e_n=0.9, e_t=-1.0, n_particles=500, seed=3),
+                                dict(phi=0.62, e_n=0.95, e_t=0.4, n_particles=256, seed=4),
+                                dict(phi=0.45, e_n=1.0, shear_rate=0.0, n_particles=500,
+                                     seed=5)])
+def test_neighbour_lists_hold_every_pair_that_can_meet(kw):
+    # brute force over all pairs at several moments: every particle is inside its shell, the
+    # lists are symmetric and hold every pair whose centres are closer than 1 + 2 δ_s (through
+    # the Lees–Edwards boundary too), so no pair closer than one diameter can be missed
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.scene import Scene
+    sim = Simulation(Scene(equilibrate=10, produce=10, **kw))
+    n = sim.scene.n_particles
+    iu, ju = np.triu_indices(n, 1)
+    for _ in range(4):
+        sim.advance_collisions(3 * n)
+        s = sim.s
+        t = s["clk"][L.T_NOW]
+        g = s["fp"][L.GAMMA]
+        skin = s["fp"][L.SKIN]
+        box = s["fp"][[L.LX, L.LY, L.LZ]]
+        delta = sim.lees_edwards_offset if g > 0 else 0.0
+        x = s["pos"] + s["vel"] * (t - s["tp"])[:, None]
+        ctr = s["ctr"].astype(float)
+        c = ctr.copy()
+        if g > 0:
+            c[:, 0] += g * ctr[:, 1] * (t - s["tb"])
+        assert np.max(np.linalg.norm(x - c, axis=1)) <= skin * (1 + 1e-9)
+        nbr, nn = s["nbr"], s["nn"]
+        lists = [set(nbr[i, :nn[i]].tolist()) for i in range(n)]
+        for i in range(n):
+            assert len(lists[i]) == nn[i] and i not in lists[i]
+            assert all(i in lists[j] for j in lists[i])
+        dc = np.linalg.norm(_nearest(c[ju] - c[iu], box, delta), axis=1)
+        close = np.nonzero(dc < 1 + 2 * skin)[0]
+        assert close.size > n  # the test sees many such pairs
+        for k in close:
+            assert ju[k] in lists[iu[k]], (iu[k], ju[k], dc[k])
+        dx = np.linalg.norm(_nearest(x[ju] - x[iu], box, delta), axis=1)
+        assert dx.min() > 1 - 1e-9
+    assert sim.diagnostics["overlaps"] == 0
 
 
 def test_lees_edwards_fold_and_unwrap_are_inverse():
@@ -106,3 +213,55 @@ def test_lees_edwards_fold_and_unwrap_are_inverse():
         assert iy == f and 0.0 <= yy < ly
         assert vx == pytest.approx(0.3 - f * gamma * ly)
         assert LE.unwrap_x(np.array([x]), 0, iy, lx, delta)[0] == pytest.approx(1.0)
+
+
+def _reference_tool():
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("edmd_engine_reference",
+                                                  root / "tools" / "edmd_engine_reference.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, root / "tests" / "data" / "edmd_cell_engine_reference.json"
+
+
+@pytest.mark.slow
+def test_agrees_with_the_cell_engine():
+    # the neighbour-list engine against the numbers the cell engine (commit cf58396, 27-cell
+    # predictions and cell-crossing events) gave on the same scenes: T, pressure, P_xy and the
+    # collision rate within 2 combined standard errors (another seed path, the same physics)
+    import json
+    tool, ref_path = _reference_tool()
+    ref = json.loads(ref_path.read_text())["scenes"]
+    new = tool.run()
+    z = tool.z_scores(new, ref)
+    assert set(z) == set(tool.SCENES)
+    bad = {(s, k): round(v, 2) for s, row in z.items() for k, v in row.items() if abs(v) >= 2}
+    assert not bad, z
+    assert all(new[s]["overlaps"] == 0 for s in new)
+
+
+def test_a_cell_engine_checkpoint_resumes():
+    # tests/data/edmd_cell_engine.ck: written by the cell engine (commit cf58396) mid-production
+    # (N = 108, phi = 0.5, e_n = 0.9, seed 3).  Its particles continue with new shells and lists:
+    # the same positions and velocities at the same time, then a run that finishes cleanly
+    from pathlib import Path
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.io.checkpoint import load_checkpoint
+    path = Path(__file__).parent / "data" / "edmd_cell_engine.ck"
+    _, arrays = load_checkpoint(path, "edmd")
+    hot = arrays["hot"]
+    t = arrays["clk"][L.T_NOW]
+    x = hot[:, 0:3] + hot[:, 3:6] * (t - hot[:, 6])[:, None]  # old layout: pos, vel, tp
+    order = np.empty(len(x), int)
+    order[arrays["label"]] = np.arange(len(x))
+    sim = Simulation.from_checkpoint(path)
+    snap = sim.snapshot()
+    assert sim.collisions == int(arrays["cnt"][L.C_COLL])
+    # the cell engine kept every particle in the box: its positions are the wrapped ones
+    np.testing.assert_allclose(snap["position"], x[order], atol=1e-9)
+    np.testing.assert_allclose(snap["velocity"], hot[order, 3:6], atol=1e-12)
+    doc = sim.run(progress=False)
+    assert doc["status"] != "failed" and doc["diagnostics"]["overlaps"] == 0
+    assert doc["cost"]["collisions"] == sim.plan.total
