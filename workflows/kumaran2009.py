@@ -49,9 +49,8 @@ from hybridshear.analysis.collision_fit import nu_star_elastic
 from hybridshear.scene import Scene
 from hybridshear.sweep import Store, run_sweep, scene_hash
 from hybridshear.sweep.table import write_csv
-from hybridshear.workflow.sheared_states import (PHI_FIT_MIN, PROFILE_TOL, Q6_RANDOM,
-                                                 chapman_enskog, family_docs, fit_family,
-                                                 stability)
+from hybridshear.workflow.sheared_states import (PHI_FIT_MIN, Q6_RANDOM, chapman_enskog,
+                                                 family_docs, fit_family)
 from hybridshear.workflow.sheared_states import value as _get
 
 #: seed 001 Table 1: φ_max without overlaps (the transcription's smooth "0.90, 0.63" and
@@ -100,6 +99,122 @@ def table2_scenes(pr: dict) -> list[Scene]:
         out += [Scene(phi=p, e_n=a, e_t=t, n_particles=500, **run)
                 for p in pr["phi"] if p <= top + 1e-9]
     return sorted(out, key=lambda s: -s.phi)
+
+
+#: Table 1 past the paper: steps in φ beyond the paper's φ_max, up to this φ
+PHI_T1_STEP = 0.005
+PHI_T1_TOP = 0.635   # φ < 0.64 (random close packing) is the scene's own bound
+#: e_t = e_n families (absent from the Table 2 sweep): φ run first (the eq. 3.25 fit range)
+PHI_FIT_FIRST = [0.57, 0.56, 0.55, 0.54, 0.53, 0.52]
+
+
+def table1_grid(e_n: float, e_t: float, pr: dict) -> list[float]:
+    """φ of one family for Table 1: the protocol grid (steps of 0.01) up to the paper's φ_max, then
+    steps of :data:`PHI_T1_STEP` up to :data:`PHI_T1_TOP`."""
+    top = math.floor(PAPER_T1[(e_n, e_t)] * 100 + 1e-6) / 100
+    low = [p for p in pr["phi"] if p <= top + 1e-9]
+    k = 1
+    up = []
+    while round(top + k * PHI_T1_STEP, 3) <= PHI_T1_TOP + 1e-9:
+        up.append(round(top + k * PHI_T1_STEP, 3))
+        k += 1
+    return low + up
+
+
+def _scene(phi: float, e_n: float, e_t: float, pr: dict, n: int = 500) -> Scene:
+    return Scene(phi=phi, e_n=e_n, e_t=e_t, n_particles=n, equilibrate=pr["equilibrate"],
+                 produce=pr["produce"], n_blocks=pr["n_blocks"])
+
+
+def table1_scenes(pr: dict) -> list[Scene]:
+    """Every Table 1 grid point of every family (N = 500)."""
+    return [_scene(p, a, t, pr) for (a, t) in FAMILIES for p in table1_grid(a, t, pr)]
+
+
+def _stops(doc: dict) -> str | None:
+    """Why a family's walk up in φ stops at this document (None: go on).
+
+    Every check of the current catalogue counts except the ordering checks, which stop the walk
+    only at Q6 ≥ :data:`Q6_RANDOM` (an ordered state by any threshold): their random-state level is
+    being re-derived (issue 15), and the walk must not stop on a threshold that may move.
+    """
+    from hybridshear.sweep.verdict import verdict_of
+    v = verdict_of(doc, rejudge=True)
+    if v["status"] == "failed":
+        return "failed"
+    other = [c for c in v["failed_checks"] if not c.startswith("ordering_")]
+    if other:
+        return other[0]
+    q6 = (doc.get("observables") or {}).get("Q6")
+    if q6 is not None and q6 >= Q6_RANDOM:
+        return "ordering_Q6"
+    return None
+
+
+def table1_next(store: Store, pr: dict) -> list[Scene]:
+    """The Table 1 points still to run, most informative first.
+
+    A family's walk up in φ ends at its lowest stored point that fails (:func:`_stops`): only
+    points below it are still to run.  Order: the families take turns (one point each per round,
+    in :data:`FAMILIES` order); within a family the e_t = e_n fit range (:data:`PHI_FIT_FIRST`)
+    first, then upwards from the paper's φ_max, the e_t = e_n points below the fit range (figures
+    only) after every other point.
+    """
+    ranked: list[tuple[int, int, Scene]] = []
+    for fi, (a, t) in enumerate(FAMILIES):
+        grid = table1_grid(a, t, pr)
+        docs = {p: store.read(scene_hash(_scene(p, a, t, pr).to_dict())) for p in grid}
+        stop = min((p for p, d in docs.items() if d is not None and _stops(d)), default=math.inf)
+        if t in (-1.0, 1.0):
+            first, tail = [], []
+        else:
+            first = [p for p in PHI_FIT_FIRST if p in grid]
+            tail = [p for p in grid if p < min(first) - 1e-9]
+        walk = [p for p in grid if p not in first and p not in tail]
+        queue = [p for p in first + walk if docs[p] is None and p < stop - 1e-9]
+        ranked += [(k, fi, _scene(p, a, t, pr)) for k, p in enumerate(queue)]
+        ranked += [(1000 + k, fi, _scene(p, a, t, pr)) for k, p in enumerate(tail)
+                   if docs[p] is None and p < stop - 1e-9]
+    ranked.sort(key=lambda r: (r[0], r[1]))
+    return [r[2] for r in ranked]
+
+
+def run_table1(store_dir: Path, pr: dict, *, until: float | None = None,
+               per_call: int = 1) -> None:
+    """Walk Table 1 past the paper's φ_max through the sweep store, one worker, point by point
+    (:func:`table1_next` again after each point), until nothing is left or the clock passes
+    ``until`` (seconds since the epoch; the point running then finishes).  Resumable: a rerun
+    skips stored points and resumes an interrupted one from its checkpoint."""
+    from distributed import Client
+    from hybridshear.sweep.runner import start_local_cluster
+    store = Store(store_dir)
+    cluster = start_local_cluster(1)
+    client = Client(cluster)
+    try:
+        while True:
+            if until is not None and time.time() > until:
+                print("table1: stopped at the deadline", file=sys.stderr)
+                break
+            todo = table1_next(store, pr)
+            if not todo:
+                print("table1: every family walked to its first failure (or φ = 0.635)",
+                      file=sys.stderr)
+                break
+            batch = todo[:per_call]
+            t0 = time.time()
+            rep = run_sweep(batch, store.root, client=client, progress=False)
+            for sc in batch:
+                d = store.read(scene_hash(sc.to_dict())) or {}
+                why = _stops(d) if d else "missing"
+                print(f"table1: φ={sc.phi:g} e_n={sc.e_n:g} e_t={sc.e_t:g}: {d.get('status')} "
+                      f"cpu {d.get('cost', {}).get('cpu_s', 0):.0f} s, wall "
+                      f"{time.time() - t0:.0f} s, Q6 {d.get('observables', {}).get('Q6', 0):.3f}"
+                      f"{'; stops: ' + why if why else ''}; {len(todo) - len(batch)} left",
+                      file=sys.stderr, flush=True)
+            del rep
+    finally:
+        client.close()
+        cluster.close()
 
 
 def scenes_of(pr: dict) -> tuple[list[Scene], list[Scene]]:
@@ -191,28 +306,85 @@ def _f(v, fmt="{:.3f}") -> str:
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
+def judged(doc: dict) -> dict:
+    """A copy of a stored document with the verdict of the current checks (status, checks,
+    reason): stored documents were judged by the catalogue of their day."""
+    from hybridshear.sweep.verdict import verdict_of
+    v = verdict_of(doc, rejudge=True)
+    d = dict(doc)
+    d.update(status=v["status"], checks=v["checks"], reason=v["reason"],
+             first_failure=v["first_failure"], failed_checks=v["failed_checks"])
+    return d
+
+
+def table1_row(key: tuple[float, float], docs: list) -> dict:
+    """Seed 001 Table 1 from the checks: walking up in φ, φ_max is the last φ before the first
+    point whose verdict is not ok, ``first_failure`` the first check that point fails.
+    ``complete`` says whether the walk reached that failure (or the grid's top, 0.635); an
+    incomplete family has φ_max only as a lower bound.  ``excluded`` lists the φ (≥ 0.52) the
+    checks reject, with their failing checks."""
+    best, first, at, bad = math.nan, None, None, []
+    excluded = [f"{phi:g}:{'+'.join(d['failed_checks']) or d['status']}" for phi, d in docs
+                if d["status"] != "ok" and phi >= PHI_FIT_MIN - 1e-9]
+    for phi, d in docs:
+        if d["status"] != "ok":
+            first, at, bad = d["first_failure"], phi, d["failed_checks"]
+            break
+        best = phi
+    top = max((phi for phi, _ in docs), default=math.nan)
+    complete = first is not None or top >= PHI_T1_TOP - 1e-9
+    if first is None:
+        first = (f"none up to {PHI_T1_TOP:g}" if complete else "not run yet" if not docs else
+                 f"not reached: all ok up to {top:g} (walk unfinished)")
+    return {"phi_max": best, "first_failure": first, "phi_first_failure": at,
+            "failed_checks": " ".join(bad), "grid_top": top, "complete": complete,
+            "excluded": excluded}
+
+
+def _committed_table2(path: Path) -> dict:
+    """The Table 2 fit as it was before the checks excluded points (for before/after): the
+    ``*_before`` columns of an already refitted ``path``, else its fit columns."""
+    out: dict = {}
+    if not path.is_file():
+        return out
+    with path.open() as fh:
+        for r in csv.DictReader(fh):
+            sfx = "_before" if "phi_ad_before" in r else ""
+            vals = [r.get(c + sfx) for c in ("phi_ad", "a", "nu0", "n_points")]
+            out[(float(r["e_n"]), float(r["e_t"]))] = {
+                n: (float(v) if v not in (None, "") else None)
+                for n, v in zip(("phi_ad", "a", "nu0", "n_points"), vals)}
+    return out
+
+
 def analyse(out: Path, store: Store, main: list[Scene], extra: list[Scene], pr: dict,
             sweep_wall: float, workers: int, quick: bool) -> str:
-    fams = {(a, t): family_docs(store, main, a, t) for (a, t) in FAMILIES}
-    stab = {k: stability(v) for k, v in fams.items()}
-    fits = {k: fit_family(fams[k], stab[k]["phi_max_random"]) for k in FAMILIES}
+    fams = {(a, t): [(phi, judged(d)) for phi, d in family_docs(store, main, a, t)]
+            for (a, t) in FAMILIES}
+    stab = {k: table1_row(k, v) for k, v in fams.items()}
+    fits = {k: fit_family(fams[k], stab[k]["phi_max"]) if math.isfinite(stab[k]["phi_max"])
+            else None for k in FAMILIES}
+    before = _committed_table2(out / "table2.csv")
 
     with open(out / "table1.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["e_n", "e_t", "phi_max_paper", "phi_max", "phi_max_linear_profile",
-                    "phi_max_random", "first_failure"])
+        cols = ["phi_max", "first_failure", "phi_first_failure", "failed_checks", "grid_top",
+                "complete"]
+        w.writerow(["e_n", "e_t", "phi_max_paper", *cols])
         for k in FAMILIES:
-            s = stab[k]
-            w.writerow([k[0], k[1], PAPER_T1[k], s["phi_max"], s["phi_max_linear"],
-                        s["phi_max_random"], s["first_failure"]])
+            w.writerow([k[0], k[1], PAPER_T1[k], *(stab[k][c] for c in cols)])
     with open(out / "table2.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["e_n", "e_t", "phi_ad_paper", "a_paper", "nu0_paper", "avg_error_paper",
-                    "phi_ad", "a", "nu0", "avg_error", "n_points"])
+                    "phi_ad", "a", "nu0", "avg_error", "n_points", "phi_fit_max", "excluded",
+                    "phi_ad_before", "a_before", "nu0_before", "n_points_before"])
         for k in FAMILIES:
             f = fits[k] or {}
+            b = before.get(k, {})
             w.writerow([k[0], k[1], *PAPER_T2[k], f.get("phi_ad"), f.get("a"), f.get("nu0"),
-                        f.get("average_error"), f.get("n_points", 0)])
+                        f.get("average_error"), f.get("n_points", 0), stab[k]["phi_max"],
+                        " ".join(stab[k]["excluded"]), b.get("phi_ad"), b.get("a"),
+                        b.get("nu0"), b.get("n_points")])
     write_csv(store.root, out / "points.csv")
 
     _families_plot(out / "fig15_temperature.png", fams, lambda d: _get(d, "T"), "T/(γ̇d)²",
@@ -271,45 +443,44 @@ def analyse(out: Path, store: Store, main: list[Scene], extra: list[Scene], pr: 
         cpu += d["cost"]["cpu_s"]
         wall_sum += d["cost"].get("wall_s", 0.0)
     rate = float(np.median(rates)) if rates else math.nan
-    full_pts = 0
-    for k in TABLE2_FAMILIES:
-        top = max(PAPER_T1[k], stab[k]["phi_max_random"]) if math.isfinite(
-            stab[k]["phi_max_random"]) else PAPER_T1[k]
-        full_pts += int(round((min(top + 0.01, 0.63) - 0.40) / 0.01)) + 1  # + the first failure
-    per_point = 4e4 * 500 / 2 / rate
-    full_wall = full_pts * per_point / max(workers, 1)
-
     lines = [f"# Kumaran (2009) by hybridshear EDMD — {'quick' if quick else 'paper'} protocol", "",
              f"N = 500 (order parameters also 256, 1372), FCC start, {pr['equilibrate']:g} + "
              f"{pr['produce']:g} collisions per particle, {pr['n_blocks']} blocks; errors are "
              "block standard errors.", "",
-             f"Sweep: {len(allsc)} points, {sweep_wall:.0f} s wall on {workers} Dask workers "
-             f"(engine wall time summed over points {wall_sum:.0f} s, CPU time {cpu:.0f} s; the "
-             f"machine was shared); median {rate:.3g} collisions per CPU second at N = 500.",
-             f"Full-protocol Table 2 sweep (smooth + rough e_t = 1, 6 e_n, φ = 0.40 … max(paper φ_max, our φ_max,rand) + one "
-             f"point, 4×10⁴ collisions/particle): {full_pts} points × {per_point:.0f} CPU s "
-             f"/ {workers} idle cores ≈ {full_wall / 60:.0f} min (target 45 min).", "",
-             "## Table 1 analogue: largest φ without overlaps", "",
-             "φ_max: every grid point up to it finished with no overlapping collision; "
-             f"φ_max,lin: also |du_x/dy − γ̇| ≤ {PROFILE_TOL:g} γ̇ (homogeneous shear); "
-             f"φ_max,rand: also Q6 < {Q6_RANDOM:g} (random state; the Table 2 fit uses φ ≤ it).",
-             "",
-             "| e_n | e_t | paper φ_max | ours φ_max | ours φ_max,lin | ours φ_max,rand | "
-             "first failure |", "|---|---|---|---|---|---|---|"]
+             f"Store: {len(allsc)} scenes analysed (engine wall time summed over points "
+             f"{wall_sum:.0f} s, CPU time {cpu:.0f} s; the machine was shared); median "
+             f"{rate:.3g} collisions per CPU second at N = 500.", "",
+             "Every document is judged with the current checks (hybridshear.checks; stored "
+             "documents carry the verdict of their day).", "",
+             "## Table 1: largest φ before the first point the checks reject", "",
+             f"Grid: steps of 0.01 up to the paper's φ_max, then {PHI_T1_STEP:g} up to "
+             f"{PHI_T1_TOP:g}; the walk of a family stops at its first failing point "
+             "(`python workflows/kumaran2009.py OUT --table1`, resumable).  An incomplete family "
+             "(walk unfinished) has φ_max only as a lower bound.", "",
+             "| e_n | e_t | paper φ_max | ours φ_max | first failure | at φ | failing checks | "
+             "complete |", "|---|---|---|---|---|---|---|---|"]
     for k in FAMILIES:
         s = stab[k]
-        lines.append(f"| {k[0]:g} | {k[1]:g} | {PAPER_T1[k]:g} | {_f(s['phi_max'], '{:.2f}')} | "
-                     f"{_f(s['phi_max_linear'], '{:.2f}')} | {_f(s['phi_max_random'], '{:.2f}')} | "
-                     f"{s['first_failure'] or 'none in grid'} |")
-    lines += ["", "## Table 2 analogue: eq. 3.25 fit of ν*(φ), 0.52 ≤ φ ≤ φ_max,rand", "",
-              "| e_n | e_t | paper φ_ad | ours φ_ad | paper a | ours a | paper ν0* | ours ν0* | "
-              "ours avg. error | points |", "|---|---|---|---|---|---|---|---|---|---|"]
+        at = s["phi_first_failure"]
+        lines.append(f"| {k[0]:g} | {k[1]:g} | {PAPER_T1[k]:g} | {_f(s['phi_max'], '{:g}')} | "
+                     f"{s['first_failure']} | {'' if at is None else f'{at:g}'} | "
+                     f"{s['failed_checks']} | {'yes' if s['complete'] else 'no'} |")
+    lines += ["", "## Table 2: eq. 3.25 fit of ν*(φ) over the points the checks pass, "
+              "0.52 ≤ φ ≤ our φ_max", "",
+              "before: the fit of the committed table2.csv (stored status, φ ≤ φ_max,rand of "
+              "Q6 < 0.1).", "",
+              "| e_n | e_t | paper φ_ad | before φ_ad | ours φ_ad | paper a | before a | ours a | "
+              "paper ν0* | before ν0* | ours ν0* | ours avg. error | points | excluded (φ:checks) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for k in FAMILIES:
         p = PAPER_T2[k]
         f = fits[k] or {}
-        lines.append(f"| {k[0]:g} | {k[1]:g} | {p[0]:.3f} | {_f(f.get('phi_ad'))} | {p[1]:.2f} | "
-                     f"{_f(f.get('a'), '{:.2f}')} | {p[2]:.3g} | {_f(f.get('nu0'), '{:.3g}')} | "
-                     f"{_f(f.get('average_error'), '{:.2e}')} | {f.get('n_points', 0)} |")
+        b = before.get(k, {})
+        lines.append(f"| {k[0]:g} | {k[1]:g} | {p[0]:.3f} | {_f(b.get('phi_ad'))} | "
+                     f"{_f(f.get('phi_ad'))} | {p[1]:.2f} | {_f(b.get('a'), '{:.2f}')} | "
+                     f"{_f(f.get('a'), '{:.2f}')} | {p[2]:.3g} | {_f(b.get('nu0'), '{:.3g}')} | "
+                     f"{_f(f.get('nu0'), '{:.3g}')} | {_f(f.get('average_error'), '{:.2e}')} | "
+                     f"{f.get('n_points', 0)} | {' '.join(stab[k]['excluded']) or '—'} |")
     lines += ["", "## Figures", "",
               "fig15_temperature.png, fig17_nu.png, fig18_nu_star.png, fig19_inv_nu_star.png, "
               "fig20_p_over_nu.png, fig21_shear_over_nu.png, fig22_dissipation.png, "
@@ -349,10 +520,23 @@ def main(argv=None) -> int:
     ap.add_argument("--table2", action="store_true",
                     help="only the Table 2 sweep of the speed target (smooth and rough e_t = 1, "
                          "φ = 0.40 … paper φ_max)")
+    ap.add_argument("--table1", action="store_true",
+                    help="walk Table 1 past the paper's φ_max (steps of 0.005 to 0.64), the "
+                         "e_t = e_n families too, one worker, most informative point first")
+    ap.add_argument("--until", default=None,
+                    help="with --table1: start no new point after this local time (HH:MM)")
     ns = ap.parse_args(argv)
     out = ns.out
     out.mkdir(parents=True, exist_ok=True)
     pr = protocol(ns.quick)
+    if ns.table1:
+        until = None
+        if ns.until:
+            hh, mm = (int(x) for x in ns.until.split(":"))
+            now = time.localtime()
+            until = time.mktime((now.tm_year, now.tm_mon, now.tm_mday, hh, mm, 0, 0, 0, -1))
+        run_table1(out / "store", pr, until=until)
+        return 0
     main_sc, extra = scenes_of(pr)
     if ns.table2:
         main_sc, extra = table2_scenes(pr), []
@@ -367,6 +551,8 @@ def main(argv=None) -> int:
     from hybridshear.sweep.runner import default_workers
     workers = workers or default_workers()
     wall = time.perf_counter() - t0
+    seen = {scene_hash(sc.to_dict()) for sc in main_sc}
+    main_sc = main_sc + [sc for sc in table1_scenes(pr) if scene_hash(sc.to_dict()) not in seen]
     text = analyse(out, store, main_sc, extra, pr, wall, workers, ns.quick)
     print(text)
     print(f"wrote {out}/report.md, table1.csv, table2.csv, points.csv and the fig*.png",
