@@ -34,8 +34,27 @@ ALPHA = stats.FALSE_ALARM
 #: 20, 0.625 for 40)
 MAX_DISCARD = 0.6
 #: bonds per particle of a dense random configuration (the first coordination shell, z ≈ 12, each
-#: bond shared by two particles) for the random-state level of Q6 and q6
+#: bond shared by two particles) for the random-state level of q6
 BONDS_PER_PARTICLE = 6.0
+#: random-state level of the collision-averaged Q6 of a sheared run (Kumaran 2009 eq. 3.3, the
+#: average over all collisions): Q6² = A² + η².  A is the l = 6 anisotropy that shear gives the
+#: contact distribution of a disordered fluid (intensive: no 1/N); only the Y_6m with even m
+#: survive the symmetries of uniform shear (rotation by π about the vorticity axis, z → −z), so
+#: the odd-m part of Q6 is pure sampling noise and measures η (tools/q6_null.py,
+#: workflows/results/kumaran2009_table2/q6_null.csv).  Q6_ANISOTROPY: A of the Table 2 run with
+#: the largest Q6 that is certified disordered without Q6 (φ = 0.57, e_n = 0.8, e_t = 1, N = 500:
+#: no solid-like particle; A = 0.038 and 0.044 at N = 256 and 108: intensive)
+Q6_ANISOTROPY = 0.042
+#: the noise: E[η²] N S = K for N particles over a production strain S (the bonds of a sheared
+#: fluid renew with strain, not per collision: per collision the variance is 7 … 2000 times that
+#: of independent bonds, growing with φ).  K = (13/6) Q6_odd² N S of the six certified disordered
+#: q6_null runs (φ 0.45 … 0.62, N 108 … 500) pooled (mean 2.22; their spread is that of χ²₆
+#: samples), at its upper 95 % confidence limit (36 degrees of freedom): 3.4
+Q6_NOISE_K = 3.4
+#: shortest production strain of the noise law: stretches of 0.3 … 0.9 strain (the blocks of the
+#: same runs) have η² N ≤ 1.9, below K/S (the bonds stay correlated over a few strain units), so
+#: a shorter run is given S = K / 1.9 = 1.8
+Q6_MIN_STRAIN = 1.8
 #: largest collapse-guard fraction of all collisions: the Table 2 runs (N = 500, TC model,
 #: t_c = 1e-7) have at most 0.2 % outside the two known bad points (p99 0.1 %); 1 % is where the
 #: guard starts to change the dissipation at the percent level
@@ -83,8 +102,12 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                                "then correlate by ≲ g/(2m) = 10 %"),
     "energy_balance": ("|(−P_xy γ̇ − D)/σ| ≤ t(1−α/2, n_blocks−1)", "statistical: the balance is "
                        "exactly 0 in a steady state, α = 1e-3 (3.88 for 20 blocks)"),
-    "ordering_Q6": ("Q6 ≤ √(χ²₁₃(1−α)/13)/√(6N)", "statistical: Q6²·N_b ~ χ²₁₃/13 for N_b = 6N "
-                    "isotropic bonds (0.0297 for N = 500)"),
+    "ordering_Q6": ("Q6²/σ² ≤ χ'²₁₃(1−α; (A/σ)²), σ² = K/(13 N max(S, 1.8))",
+                    "measured on sheared states certified disordered without Q6 (no solid-like "
+                    "particles; tools/q6_null.py): A = 0.042 the largest shear-induced "
+                    "anisotropy (even-m part, N-independent), K = 3.4 the pooled noise constant "
+                    "E[η²]·N·S of the symmetry-forbidden odd-m part (upper 95 % limit), S the "
+                    "production strain, α = 1e-3 (0.061 for N = 500, S = 20)"),
     "ordering_q6": ("q6 ≤ √(−ln α / 6N)", "statistical: q6²·N_b ~ Exp(1) for N_b = 6N isotropic "
                     "bonds (0.048 for N = 500)"),
     "shear_rate_fit": ("|fit − γ̇|/σ ≤ t(1−α/2, n_blocks−1)", "statistical, α = 1e-3"),
@@ -299,32 +322,61 @@ def energy_balance(doc: Mapping) -> Check:
                  f"−P_xy γ̇ − D = {eb:.4g} ± {e:.2g} ({z:+.1f} σ, bound ±{k:.2f} σ)")
 
 
-def random_level(n_particles: int, order: str) -> float:
-    """Bound on Q6 (``order="Q6"``) or q6 (``"q6"``) of an isotropic configuration of N particles.
+def random_level(n_particles: int, order: str, strain: float | None = None) -> float:
+    """Bound on Q6 (``order="Q6"``) or q6 (``"q6"``) of a disordered sheared run of N particles.
 
-    With N_b = 6N independent isotropic bonds, each of the 2l + 1 = 13 components of the bond
-    average of Y_6m has variance 1/(4π N_b), so Q6² = 4π/13 Σ_m |Ȳ_6m|² ~ χ²₁₃/(13 N_b) (mean
-    1/N_b); q6² = |⟨e^{6iθ}⟩|² ~ Exp(1)/N_b. The bound is the 1 − α quantile.
+    Q6: the collision average of a disordered sheared fluid is Q6² = A² + η² (see
+    :data:`Q6_ANISOTROPY`): a shear-induced anisotropy A ≤ :data:`Q6_ANISOTROPY` and sampling
+    noise e spread over the 13 components, each of variance σ² = K/(13 N S) with
+    K = :data:`Q6_NOISE_K` and S the production strain (at least :data:`Q6_MIN_STRAIN`;
+    :data:`Q6_MIN_STRAIN` when not given).  Q6²/σ² = |a + e|²/σ² is then noncentral χ² with 13
+    degrees of freedom and noncentrality (A/σ)²; the bound is its 1 − α quantile (≈ A + 3.1 σ when
+    A ≫ σ, the χ²₁₃ quantile √(χ²₁₃(1−α)) σ when A ≪ σ).
+
+    q6 (planar, x–z plane): N_b = 6N independent isotropic bonds, q6² ~ Exp(1)/N_b; the bound is
+    the 1 − α quantile √(−ln α / N_b).
     """
-    nb = BONDS_PER_PARTICLE * n_particles
     if order == "Q6":
-        return math.sqrt(stats.chi2_quantile(1.0 - ALPHA, 13) / 13.0 / nb)
-    return math.sqrt(-math.log(ALPHA) / nb)
+        from scipy.stats import ncx2
+        s = max(strain if strain is not None and math.isfinite(strain) else 0.0,
+                Q6_MIN_STRAIN)
+        sigma = math.sqrt(Q6_NOISE_K / (13.0 * n_particles * s))
+        lam = (Q6_ANISOTROPY / sigma) ** 2
+        if lam > 1e6:   # A ≫ σ: Q6 ≈ A + the noise along A (ncx2.ppf loses precision there)
+            from scipy.stats import norm
+            return Q6_ANISOTROPY + float(norm.ppf(1.0 - ALPHA)) * sigma
+        return sigma * math.sqrt(float(ncx2.ppf(1.0 - ALPHA, 13, lam)))
+    return math.sqrt(-math.log(ALPHA) / (BONDS_PER_PARTICLE * n_particles))
+
+
+def production_strain(doc: Mapping) -> float | None:
+    """Strain γ̇t of the production run: produce (collisions per particle) over the collision
+    rate (per particle per unit time), times γ̇ (time itself for γ̇ = 0); None when unknown."""
+    sc, obs = doc.get("scene"), doc.get("observables") or {}
+    produce, rate = _num(sc, "produce"), _num(obs, "collision_rate")
+    if not produce or not rate or rate <= 0:
+        return None
+    g = _num(sc, "shear_rate")
+    return produce / rate * (g if g and g > 0 else 1.0)
 
 
 def ordering(doc: Mapping) -> list[Check]:
-    """Q6 and q6 at the level of a random (unordered) state of the run's N."""
+    """Q6 and q6 at the level of a disordered sheared state of the run's N (and, for Q6, its
+    production strain): :func:`random_level`."""
     obs = doc.get("observables") or {}
     n = _num(doc.get("scene"), "n_particles")
+    strain = production_strain(doc)
     out = []
     for key in ("Q6", "q6"):
         v = _num(obs, key)
         if v is None or n is None or not math.isfinite(v):
             out.append(skipped(f"ordering_{key}", f"no {key} in the document"))
             continue
-        lim = random_level(int(n), key)
+        lim = random_level(int(n), key, strain)
+        at = (f"N = {int(n)}" + (f", production strain {strain:.3g}" if key == "Q6" and
+                                 strain is not None else ""))
         out.append(check(f"ordering_{key}", v, lim, v <= lim,
-                         f"{key} = {v:.4g}, random-state bound {lim:.4g} for N = {int(n)}"
+                         f"{key} = {v:.4g}, random-state bound {lim:.4g} for {at}"
                          + ("" if v <= lim else ": ordered (or anisotropic) structure")))
     return out
 

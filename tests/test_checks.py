@@ -196,29 +196,69 @@ def test_energy_balance_from_work_and_dissipation_and_skips():
     assert "no dissipation" in C.energy_balance(lam)["why"]
 
 
-def test_random_level_of_isotropic_bonds():
-    """The bound is the 1 − α quantile of Q6 for 6N isotropic random bonds: check by sampling."""
+def test_random_level_q6_is_a_noise_quantile_above_the_shear_anisotropy():
+    """Q6² = A² + η², η spread over the 13 components with E[η²] = K/(N S): sampled Q6 of a
+    disordered run with the largest anisotropy exceed the bound at most at rate α."""
     import numpy as np
-    from scipy.special import sph_harm_y
+    rng = np.random.default_rng(0)
+    n, strain, reps = 500, 20.0, 40000
+    lim = C.random_level(n, "Q6", strain)
+    var = C.Q6_NOISE_K / (n * strain) / 13.0
+    e = rng.normal(scale=math.sqrt(var), size=(reps, 13))
+    e[:, 0] += C.Q6_ANISOTROPY            # the anisotropy: an even-m component
+    q6 = np.linalg.norm(e, axis=1)
+    assert np.mean(q6 > lim) < 3 * C.ALPHA
+    # not wider than it must be: twice the noise variance is caught far more often
+    q6_2 = np.linalg.norm(np.hstack([e[:, :1], math.sqrt(2) * e[:, 1:]]), axis=1)
+    assert np.mean(q6_2 > lim) > 5 * max(np.mean(q6 > lim), C.ALPHA)
+
+
+def test_random_level_scaling_in_n_and_strain():
+    A = C.Q6_ANISOTROPY
+    assert C.random_level(500, "Q6", 1e12) == pytest.approx(A, rel=1e-5)
+    assert C.random_level(500, "Q6", 20.0) > C.random_level(1372, "Q6", 20.0) > A
+    assert C.random_level(500, "Q6", 5.0) > C.random_level(500, "Q6", 50.0)
+    # a run shorter than one strain unit samples one configuration: the bound of S = 1
+    short = C.random_level(108, "Q6", C.Q6_MIN_STRAIN)
+    assert C.random_level(108, "Q6", 0.01) == short == C.random_level(108, "Q6")
+    assert C.random_level(500, "Q6", 20.0) == pytest.approx(0.061, abs=1e-3)
+    assert C.random_level(500, "q6") == pytest.approx(0.048, abs=1e-3)
+
+
+def test_random_level_of_isotropic_bonds_q6():
+    """The q6 bound is the 1 − α quantile of q6 for 6N isotropic random bonds: check by sampling."""
+    import numpy as np
     rng = np.random.default_rng(0)
     n, reps = 32, 400
     nb = int(C.BONDS_PER_PARTICLE * n)
-    lim_q, lim_Q = C.random_level(n, "q6"), C.random_level(n, "Q6")
-    q6s, Q6s = [], []
+    lim_q = C.random_level(n, "q6")
+    q6s = []
     for _ in range(reps):
         v = rng.normal(size=(nb, 3))
-        v /= np.linalg.norm(v, axis=1)[:, None]
-        theta = np.arccos(v[:, 2])
-        phi = np.arctan2(v[:, 1], v[:, 0])
-        ylm = np.array([sph_harm_y(6, m, theta, phi).mean() for m in range(-6, 7)])
-        Q6s.append(math.sqrt(4 * math.pi / 13 * np.sum(np.abs(ylm) ** 2)))
         az = np.arctan2(v[:, 2], v[:, 0])   # azimuth in the x–z plane
         q6s.append(abs(np.exp(6j * az).mean()))
-    # mean square 1/N_b for both; the bounds lie far in the tails
-    assert np.mean(np.square(Q6s)) * nb == pytest.approx(1.0, rel=0.15)
     assert np.mean(np.square(q6s)) * nb == pytest.approx(1.0, rel=0.2)
-    assert np.mean(np.array(Q6s) > lim_Q) < 0.01 and np.mean(np.array(q6s) > lim_q) < 0.01
-    assert C.random_level(500, "Q6") == pytest.approx(0.0297, abs=2e-4)
+    assert np.mean(np.array(q6s) > lim_q) < 0.01
+
+
+@pytest.mark.parametrize("phi,e_n,e_t,ordered", [
+    (0.63, 0.98, -1.0, True),    # Q6 0.164, symmetry-forbidden part 0.106, 9.6 % solid-like
+    (0.57, 0.8, 1.0, False),     # Q6 0.043 at N = 500: A 0.042, no solid-like particle
+    (0.57, 0.9, 1.0, False),     # flagged by the 6N-independent-bond bound (0.038 > 0.0297)
+    (0.62, 0.95, -1.0, False),
+])
+def test_ordering_of_the_measured_table2_states(phi, e_n, e_t, ordered):
+    """The committed Table 2 store (N = 500, 2×10⁴ + 2×10⁴ collisions per particle) against
+    tools/q6_null.py's certificate (workflows/results/kumaran2009_table2/q6_null.csv)."""
+    from pathlib import Path
+    from hybridshear.scene import Scene
+    from hybridshear.sweep.store import Store, scene_hash
+    root = Path(__file__).resolve().parents[1] / "workflows/results/kumaran2009_table2/store"
+    sc = Scene(phi=phi, e_n=e_n, e_t=e_t, n_particles=500, equilibrate=2e4, produce=2e4,
+               n_blocks=20)
+    doc = Store(root).read(scene_hash(sc.to_dict()))
+    c = {c["name"]: c for c in C.ordering(doc)}["ordering_Q6"]
+    assert c["passed"] is (not ordered), c["why"]
 
 
 def test_lammps_and_dsmc_checks():

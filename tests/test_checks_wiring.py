@@ -240,7 +240,7 @@ def test_phi_max_is_the_last_phi_before_the_first_failing_point():
 def test_table2_store_points_named_by_the_issue_are_rejected():
     pts = {(p["scene"]["phi"], p["scene"]["e_n"], p["scene"]["e_t"], p["scene"]["n_particles"]): p
            for p in verdicts(TABLE2)}
-    assert len(pts) == 237
+    assert len(pts) >= 237          # the Table 2 sweep's 237, then the Table 1 walk past φ_max
     # 691 286 collapse-guard collisions, 7 % of all
     guard = pts[(0.57, 0.7, 1.0, 500)]
     assert guard["status"] == "warning" and "collapse_guard" in guard["failed_checks"]

@@ -111,16 +111,19 @@ def test_sweep_skips_finished_records_failed_and_table(client, tmp_path):
     from hybridshear.sweep import run_sweep
     from hybridshear.sweep.table import to_csv
     store = tmp_path / "store"
-    scenes = grid("edmd", TINY, {"phi": [0.45, 0.5], "e_n": [0.9, 0.8]}) + grid("edmd", BAD)
+    # φ = 0.5, e_n = 0.9 from the FCC start with no equilibration keeps the lattice's order
+    # (Q6 ≈ 0.5, far above the random-state level of N = 108): stored as a warning, counted apart
+    scenes = (grid("edmd", TINY, {"phi": [0.45, 0.5], "e_n": [0.8]})
+              + grid("edmd", TINY, {"phi": [0.45], "e_n": [0.9]})
+              + grid("edmd", dict(TINY, equilibrate=0.0, produce=5.0), {"phi": [0.5], "e_n": [0.9]})
+              + grid("edmd", BAD))
     rep = run_sweep(scenes, store, client=client, progress=False)
-    # φ = 0.5, e_n = 0.9 keeps the FCC start's order after 50 + 50 collisions per particle
-    # (Q6 0.074 > 0.064 for N = 108): stored as a warning, counted apart
     assert (rep.points, rep.ok, rep.warning, rep.failed, rep.skipped) == (5, 3, 1, 1, 0)
     assert "1 computed with warnings" in rep.line()
     st = Store(store)
     warned = [d for _, d in st.documents() if d["status"] == "warning"]
     assert [(d["scene"]["phi"], d["scene"]["e_n"]) for d in warned] == [(0.5, 0.9)]
-    assert warned[0]["reason"].startswith("failed checks: ordering_Q6")
+    assert "ordering_Q6" in warned[0]["reason"]
     bad_key = scene_hash(scenes[-1].to_dict())
     bad = st.read(bad_key)
     assert bad["status"] == "failed" and "n_particles=32 is too small" in bad["reason"]

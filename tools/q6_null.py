@@ -129,6 +129,55 @@ def measure(phi: float, e_n: float, e_t: float, n: int, seed: int = 1, *,
             "cpu_s": time.process_time() - c0, "Q6_doc": obs.get("Q6")}
 
 
+def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
+    """The null from the measured rows: per run the anisotropy A and the noise constant
+    K = (13/6) Q6_odd² N S (S the production strain, from the run's document in the store), the
+    runs certified disordered (solid-like fraction < ``solid_max``), and the Table 2 store's K from
+    the block errors, 13 σ(Q6)² N S, by φ (the store's documents hold no odd-m part)."""
+    from hybridshear.checks import production_strain
+    from hybridshear.scene import Scene
+    from hybridshear.sweep.store import Store, scene_hash
+    st = Store(store_dir)
+    lines = ["| φ | e_n | e_t | N | seed | Q6 | Q6_even | Q6_odd | A | K (odd, run) | "
+             "K (odd, blocks) | K (σ(Q6)) | solid-like | certified disordered |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    with csv_path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        sc = Scene(phi=float(r["phi"]), e_n=float(r["e_n"]), e_t=float(r["e_t"]),
+                   n_particles=int(r["n_particles"]), seed=int(r["seed"]), equilibrate=2e4,
+                   produce=2e4, n_blocks=20)
+        doc = st.read(scene_hash(sc.to_dict())) or {}
+        s = production_strain(doc) if doc else math.nan
+        n = int(r["n_particles"])
+        od, obr, e = float(r["Q6_odd"]), float(r["Q6_odd_block_rms"]), float(r["Q6_err"])
+        k_run = 13.0 / 6.0 * od ** 2 * n * s
+        k_blk = 13.0 / 6.0 * obr ** 2 * n * s / 20.0
+        k_err = 13.0 * e ** 2 * n * s
+        ok = float(r["solid_fraction"]) < solid_max
+        lines.append(f"| {r['phi']} | {r['e_n']} | {r['e_t']} | {n} | {r['seed']} | "
+                     f"{float(r['Q6']):.4f} | {float(r['Q6_even']):.4f} | {od:.4f} | "
+                     f"{float(r['anisotropy']):.4f} | {k_run:.3g} | {k_blk:.3g} | {k_err:.3g} | "
+                     f"{float(r['solid_fraction']):.3f} | {'yes' if ok else 'no'} |")
+    ks: dict[tuple, list] = {}
+    for _, doc in st.documents():
+        sc, obs, err = doc.get("scene", {}), doc.get("observables", {}), doc.get("errors", {})
+        s = production_strain(doc)
+        if sc.get("n_particles") != 500 or s is None or "Q6" not in err:
+            continue
+        b = min((0.40, 0.45, 0.50, 0.55, 0.58, 0.60), key=lambda x: abs(x - sc["phi"])
+                if sc["phi"] >= x else 9)
+        ks.setdefault(b, []).append((13.0 * err["Q6"] ** 2 * 500 * s, obs["Q6"], sc))
+    lines += ["", "Table 2 store (N = 500): K from the block errors by φ", "",
+              "| φ from | runs | median K | max K | max at |", "|---|---|---|---|---|"]
+    for b in sorted(ks):
+        v = sorted(ks[b], key=lambda x: x[0])
+        top = v[-1][2]
+        lines.append(f"| {b:g} | {len(v)} | {np.median([x[0] for x in v]):.3g} | {v[-1][0]:.3g} "
+                     f"| φ={top['phi']:g} e_n={top['e_n']:g} e_t={top['e_t']:g} |")
+    return "\n".join(lines)
+
+
 def _point(text: str) -> tuple[float, float, float, int]:
     try:
         p, a, t, n = text.split(",")
@@ -141,10 +190,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--out", type=Path, required=True, help="CSV of rows (appended; resumes)")
     ap.add_argument("--store", type=Path, default=None, help="sweep store for the documents")
-    ap.add_argument("--point", type=_point, action="append", required=True,
+    ap.add_argument("--point", type=_point, action="append", default=[],
                     help="phi,e_n,e_t,N (repeat)")
+    ap.add_argument("--summary", action="store_true",
+                    help="print the null's table from --out and --store (no runs)")
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args(argv)
+    if a.summary:
+        if a.store is None:
+            ap.error("--summary needs --store")
+        print(summary(a.out, a.store))
+        return 0
     done = set()
     if a.out.is_file():
         with a.out.open() as fh:

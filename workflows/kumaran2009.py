@@ -5,11 +5,14 @@ All state points run through the sweep machinery (:func:`hybridshear.sweep.run_s
 result document per point in ``OUT/store``; a rerun skips finished points and resumes interrupted
 ones).  Outputs in ``OUT``:
 
-* ``table1.csv`` — the stability map: the largest φ of the grid up to which every point finished
-  with no overlapping collision (seed 001 Table 1), and the largest φ up to which the flow also
-  stayed a homogeneous shear (fitted du_x/dy within 5 % of γ̇), beside the paper's φ_max.
-* ``table2.csv`` — the eq. 3.25 fit ν* = ν0*/(φ_ad − φ)^a of the points with 0.52 ≤ φ ≤ φ_max by
-  the pairwise procedure of eqs 3.26–3.27, beside the paper's Table 2.
+* ``table1.csv`` — seed 001 Table 1 from the checks: per family the largest φ before the first
+  point whose verdict (every check of :mod:`hybridshear.checks`, judged now) is not ok, the name
+  of that point's first failing check (``first_failure``), its φ and whether the family's walk
+  reached it (``complete``), beside the paper's φ_max.  ``--table1`` walks the grid past the
+  paper's φ_max (steps of 0.005 up to 0.635) through the store, one point at a time.
+* ``table2.csv`` — the eq. 3.25 fit ν* = ν0*/(φ_ad − φ)^a of the points the checks pass with
+  0.52 ≤ φ ≤ our φ_max (pairwise procedure of eqs 3.26–3.27), beside the paper's Table 2 and the
+  fit before the checks excluded points (``*_before``); ``excluded`` lists the rejected φ.
 * ``fig15_temperature.png`` T/(γ̇d)²; ``fig17_nu.png`` ν/γ̇; ``fig18_nu_star.png`` ν*;
   ``fig19_inv_nu_star.png`` 1/ν* with the fits; ``fig20_p_over_nu.png``, ``fig21_shear_over_nu.png``,
   ``fig22_dissipation.png`` p/ν, −σ_xy/ν and D/(νT) with the kinetic-theory prediction (below);
@@ -32,7 +35,9 @@ outputs (the numbers are then short-run estimates, not the paper's protocol).
 
 The stability map, the fit and the theory values are :mod:`hybridshear.workflow.sheared_states`.
 
-Usage: ``python workflows/kumaran2009.py OUT [--quick] [--workers N | --scheduler ADDRESS]``
+Usage: ``python workflows/kumaran2009.py OUT [--quick] [--workers N | --scheduler ADDRESS]``;
+``… OUT --table1 [--until HH:MM]`` (Table 1 walk, resumable); ``… OUT --table2 --analyse-only``
+(tables, figures and report from the store).
 """
 from __future__ import annotations
 
@@ -171,8 +176,12 @@ def table1_next(store: Store, pr: dict) -> list[Scene]:
             first = [p for p in PHI_FIT_FIRST if p in grid]
             tail = [p for p in grid if p < min(first) - 1e-9]
         walk = [p for p in grid if p not in first and p not in tail]
+        if t in (-1.0, 1.0):   # the Table 2 sweep ran the grid up to the paper's φ_max
+            walk = [p for p in walk if p > math.floor(PAPER_T1[(a, t)] * 100 + 1e-6) / 100
+                    + 1e-9]
         queue = [p for p in first + walk if docs[p] is None and p < stop - 1e-9]
-        ranked += [(k, fi, _scene(p, a, t, pr)) for k, p in enumerate(queue)]
+        done = sum(1 for p in first + walk if docs[p] is not None)  # turns the family has had
+        ranked += [(done + k, fi, _scene(p, a, t, pr)) for k, p in enumerate(queue)]
         ranked += [(1000 + k, fi, _scene(p, a, t, pr)) for k, p in enumerate(tail)
                    if docs[p] is None and p < stop - 1e-9]
     ranked.sort(key=lambda r: (r[0], r[1]))
