@@ -129,6 +129,23 @@ def measure(phi: float, e_n: float, e_t: float, n: int, seed: int = 1, *,
             "cpu_s": time.process_time() - c0, "Q6_doc": obs.get("Q6")}
 
 
+def _consts() -> tuple[float, float, float]:
+    from hybridshear import checks as C
+    return C.Q6_ANISOTROPY, C.Q6_NOISE_K, C.Q6_MIN_STRAIN
+
+
+def pooled_k(rows: list[dict], store_dir: Path, solid_max: float = 0.01) -> tuple[float, float, int]:
+    """Mean K of the certified disordered runs' odd parts and its upper 95 % limit (each K is
+    a χ²₆/6 sample of its run's E[η²] N S)."""
+    from scipy.stats import chi2
+    ks = [r["_k_run"] for r in rows if r["_certified"] and math.isfinite(r["_k_run"])]
+    if not ks:
+        return math.nan, math.nan, 0
+    m = float(np.mean(ks))
+    dof = 6 * len(ks)
+    return m, m * dof / float(chi2.ppf(0.05, dof)), len(ks)
+
+
 def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
     """The null from the measured rows: per run the anisotropy A and the noise constant
     K = (13/6) Q6_odd² N S (S the production strain, from the run's document in the store), the
@@ -138,7 +155,18 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
     from hybridshear.scene import Scene
     from hybridshear.sweep.store import Store, scene_hash
     st = Store(store_dir)
-    lines = ["| φ | e_n | e_t | N | seed | Q6 | Q6_even | Q6_odd | A | K (odd, run) | "
+    lines = ["# The random-state level of Q6 in sheared flow (tools/q6_null.py)", "",
+             "Each row: one EDMD run at the Table 2 protocol; Q6 split into the harmonics uniform "
+             "shear allows (even m) and forbids (odd m: pure noise in a disordered state); "
+             "A = √(Q6_even² − 7/6 Q6_odd²) the shear anisotropy; K = E[η²] N S the noise "
+             "constant (S production strain) from the odd part of the whole run, of the blocks, "
+             "and from the block error of Q6 (what the store's documents allow); solid-like: "
+             "fraction of particles with ≥ 7 solid-like bonds (ten Wolde et al. 1996) in the final "
+             "configuration.  The check's constants (hybridshear.checks): A = "
+             f"{_consts()[0]:g} (largest A of a certified run of the state with the largest "
+             f"Table 2 Q6), K = {_consts()[1]:g} (the certified runs' odd-part K pooled, upper "
+             f"95 % limit), S ≥ {_consts()[2]:g}.", "",
+             "| φ | e_n | e_t | N | seed | Q6 | Q6_even | Q6_odd | A | K (odd, run) | "
              "K (odd, blocks) | K (σ(Q6)) | solid-like | certified disordered |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     with csv_path.open() as fh:
@@ -155,10 +183,16 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
         k_blk = 13.0 / 6.0 * obr ** 2 * n * s / 20.0
         k_err = 13.0 * e ** 2 * n * s
         ok = float(r["solid_fraction"]) < solid_max
+        r["_k_run"], r["_certified"] = k_run, ok
         lines.append(f"| {r['phi']} | {r['e_n']} | {r['e_t']} | {n} | {r['seed']} | "
                      f"{float(r['Q6']):.4f} | {float(r['Q6_even']):.4f} | {od:.4f} | "
                      f"{float(r['anisotropy']):.4f} | {k_run:.3g} | {k_blk:.3g} | {k_err:.3g} | "
                      f"{float(r['solid_fraction']):.3f} | {'yes' if ok else 'no'} |")
+    m, hi, nk = pooled_k(rows, store_dir, solid_max)
+    cert = [r for r in rows if r["_certified"]]
+    lines += ["", f"Certified disordered runs: {len(cert)}; largest A {max(float(r['anisotropy']) for r in cert):.4f}; "
+              f"odd-part K pooled over {nk} runs: mean {m:.3g}, upper 95 % limit {hi:.3g}."
+              if cert else "", ""]
     ks: dict[tuple, list] = {}
     for _, doc in st.documents():
         sc, obs, err = doc.get("scene", {}), doc.get("observables", {}), doc.get("errors", {})

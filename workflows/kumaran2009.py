@@ -490,6 +490,9 @@ def analyse(out: Path, store: Store, main: list[Scene], extra: list[Scene], pr: 
                      f"{_f(f.get('a'), '{:.2f}')} | {p[2]:.3g} | {_f(b.get('nu0'), '{:.3g}')} | "
                      f"{_f(f.get('nu0'), '{:.3g}')} | {_f(f.get('average_error'), '{:.2e}')} | "
                      f"{f.get('n_points', 0)} | {' '.join(stab[k]['excluded']) or '—'} |")
+    lines += ["", "The ordering check's random-state level of Q6 (hybridshear.checks.random_level) "
+              "is measured on sheared states certified disordered: q6_null.md "
+              "(`python tools/q6_null.py --summary --out OUT/q6_null.csv --store OUT/store`)."]
     lines += ["", "## Figures", "",
               "fig15_temperature.png, fig17_nu.png, fig18_nu_star.png, fig19_inv_nu_star.png, "
               "fig20_p_over_nu.png, fig21_shear_over_nu.png, fig22_dissipation.png, "
