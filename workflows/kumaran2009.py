@@ -54,7 +54,7 @@ from hybridshear.analysis.collision_fit import nu_star_elastic
 from hybridshear.scene import Scene
 from hybridshear.sweep import Store, run_sweep, scene_hash
 from hybridshear.sweep.table import write_csv
-from hybridshear.workflow.sheared_states import (PHI_FIT_MIN, Q6_RANDOM, chapman_enskog,
+from hybridshear.workflow.sheared_states import (PHI_FIT_MIN, chapman_enskog,
                                                  family_docs, fit_family)
 from hybridshear.workflow.sheared_states import value as _get
 
@@ -137,23 +137,10 @@ def table1_scenes(pr: dict) -> list[Scene]:
 
 
 def _stops(doc: dict) -> str | None:
-    """Why a family's walk up in φ stops at this document (None: go on).
-
-    Every check of the current catalogue counts except the ordering checks, which stop the walk
-    only at Q6 ≥ :data:`Q6_RANDOM` (an ordered state by any threshold): their random-state level is
-    being re-derived (issue 15), and the walk must not stop on a threshold that may move.
-    """
+    """Why a family's walk up in φ stops at this document (None: go on): the first check of the
+    current catalogue it fails, or ``failed`` for a broken run."""
     from hybridshear.sweep.verdict import verdict_of
-    v = verdict_of(doc, rejudge=True)
-    if v["status"] == "failed":
-        return "failed"
-    other = [c for c in v["failed_checks"] if not c.startswith("ordering_")]
-    if other:
-        return other[0]
-    q6 = (doc.get("observables") or {}).get("Q6")
-    if q6 is not None and q6 >= Q6_RANDOM:
-        return "ordering_Q6"
-    return None
+    return verdict_of(doc, rejudge=True)["first_failure"]
 
 
 def table1_next(store: Store, pr: dict) -> list[Scene]:
