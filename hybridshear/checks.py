@@ -55,6 +55,13 @@ Q6_NOISE_K = 3.4
 #: same runs) have η² N ≤ 1.9, below K/S (the bonds stay correlated over a few strain units), so
 #: a shorter run is given S = K / 1.9 = 1.8
 Q6_MIN_STRAIN = 1.8
+#: random-state level of the planar q6 = |⟨exp 6iθ⟩| (θ in the x–z plane, Kumaran 2009 eq. 3.2),
+#: measured as for Q6: uniform shear conjugates ⟨exp 6iθ⟩ under both its symmetries, so the real
+#: part may hold an anisotropy and the imaginary part is noise (tools/q6_null.py).
+#: q6_ANISOTROPY: the largest √(Re² − Im²) of the certified disordered runs
+q6_ANISOTROPY = 0.026
+#: E[η²] N S of q6: 2 Im² N S of the certified runs pooled, upper 95 % limit
+q6_NOISE_K = 2.4
 #: largest collapse-guard fraction of all collisions: the Table 2 runs (N = 500, TC model,
 #: t_c = 1e-7) have at most 0.2 % outside the two known bad points (p99 0.1 %); 1 % is where the
 #: guard starts to change the dissipation at the percent level
@@ -108,8 +115,10 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                     "anisotropy (even-m part, N-independent), K = 3.4 the pooled noise constant "
                     "E[η²]·N·S of the symmetry-forbidden odd-m part (upper 95 % limit), S the "
                     "production strain, α = 1e-3 (0.061 for N = 500, S = 20)"),
-    "ordering_q6": ("q6 ≤ √(−ln α / 6N)", "statistical: q6²·N_b ~ Exp(1) for N_b = 6N isotropic "
-                    "bonds (0.048 for N = 500)"),
+    "ordering_q6": ("q6²/σ² ≤ χ'²₂(1−α; (A_q/σ)²), σ² = K_q/(2 N max(S, 1.8))",
+                    "measured as ordering_Q6: A_q = 0.026 the largest shear-allowed (real) part "
+                    "of the certified disordered runs, K_q = 2.4 the pooled noise constant of "
+                    "their forbidden (imaginary) parts (upper 95 % limit), α = 1e-3"),
     "shear_rate_fit": ("|fit − γ̇|/σ ≤ t(1−α/2, n_blocks−1)", "statistical, α = 1e-3"),
     "profile_linearity": (f"no bin with |u_x − fit|/(γ̇ L_y) > {MAX_PROFILE_DEVIATION} and > t σ",
                           "physical and significant: a 2 % "
@@ -333,20 +342,20 @@ def random_level(n_particles: int, order: str, strain: float | None = None) -> f
     degrees of freedom and noncentrality (A/σ)²; the bound is its 1 − α quantile (≈ A + 3.1 σ when
     A ≫ σ, the χ²₁₃ quantile √(χ²₁₃(1−α)) σ when A ≪ σ).
 
-    q6 (planar, x–z plane): N_b = 6N independent isotropic bonds, q6² ~ Exp(1)/N_b; the bound is
-    the 1 − α quantile √(−ln α / N_b).
+    q6 (planar, x–z plane): the same with two components (real: anisotropy up to
+    :data:`q6_ANISOTROPY`; imaginary: noise), σ² = :data:`q6_NOISE_K`/(2 N S): q6²/σ² is
+    noncentral χ² with 2 degrees of freedom.
     """
-    if order == "Q6":
-        from scipy.stats import ncx2
-        s = max(strain if strain is not None and math.isfinite(strain) else 0.0,
-                Q6_MIN_STRAIN)
-        sigma = math.sqrt(Q6_NOISE_K / (13.0 * n_particles * s))
-        lam = (Q6_ANISOTROPY / sigma) ** 2
-        if lam > 1e6:   # A ≫ σ: Q6 ≈ A + the noise along A (ncx2.ppf loses precision there)
-            from scipy.stats import norm
-            return Q6_ANISOTROPY + float(norm.ppf(1.0 - ALPHA)) * sigma
-        return sigma * math.sqrt(float(ncx2.ppf(1.0 - ALPHA, 13, lam)))
-    return math.sqrt(-math.log(ALPHA) / (BONDS_PER_PARTICLE * n_particles))
+    from scipy.stats import ncx2
+    dof, aniso, k = ((13, Q6_ANISOTROPY, Q6_NOISE_K) if order == "Q6" else
+                     (2, q6_ANISOTROPY, q6_NOISE_K))
+    s = max(strain if strain is not None and math.isfinite(strain) else 0.0, Q6_MIN_STRAIN)
+    sigma = math.sqrt(k / (dof * n_particles * s))
+    lam = (aniso / sigma) ** 2
+    if lam > 1e6:   # A ≫ σ: Q6 ≈ A + the noise along A (ncx2.ppf loses precision there)
+        from scipy.stats import norm
+        return aniso + float(norm.ppf(1.0 - ALPHA)) * sigma
+    return sigma * math.sqrt(float(ncx2.ppf(1.0 - ALPHA, dof, lam)))
 
 
 def production_strain(doc: Mapping) -> float | None:
@@ -373,8 +382,7 @@ def ordering(doc: Mapping) -> list[Check]:
             out.append(skipped(f"ordering_{key}", f"no {key} in the document"))
             continue
         lim = random_level(int(n), key, strain)
-        at = (f"N = {int(n)}" + (f", production strain {strain:.3g}" if key == "Q6" and
-                                 strain is not None else ""))
+        at = f"N = {int(n)}" + (f", production strain {strain:.3g}" if strain is not None else "")
         out.append(check(f"ordering_{key}", v, lim, v <= lim,
                          f"{key} = {v:.4g}, random-state bound {lim:.4g} for {at}"
                          + ("" if v <= lim else ": ordered (or anisotropic) structure")))

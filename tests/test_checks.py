@@ -113,7 +113,9 @@ def test_elastic_shear_long_run_keeps_heating(tmp_path_factory):
 @pytest.mark.parametrize("case", ["crystal", "crystal_6399"])
 def test_crystallised_run_fails_ordering(runs, case):
     bad = _failed(runs[case])
-    assert {"ordering_Q6", "ordering_q6"} <= bad
+    # Q6 ≈ 0.47 against 0.23 for N = 108; the planar q6 of the box-aligned lattice (≈ 0.14) is
+    # within the sampling noise of q6 for 108 particles over 0.3 strain (bound 0.30)
+    assert "ordering_Q6" in bad
     assert "profile_linearity" in bad     # empty y bins: layers
 
 
@@ -222,23 +224,20 @@ def test_random_level_scaling_in_n_and_strain():
     short = C.random_level(108, "Q6", C.Q6_MIN_STRAIN)
     assert C.random_level(108, "Q6", 0.01) == short == C.random_level(108, "Q6")
     assert C.random_level(500, "Q6", 20.0) == pytest.approx(0.061, abs=1e-3)
-    assert C.random_level(500, "q6") == pytest.approx(0.048, abs=1e-3)
+    assert C.random_level(500, "q6", 20.0) == pytest.approx(0.061, abs=1e-3)
 
 
-def test_random_level_of_isotropic_bonds_q6():
-    """The q6 bound is the 1 − α quantile of q6 for 6N isotropic random bonds: check by sampling."""
+def test_random_level_q6_planar_is_a_noise_quantile_above_its_anisotropy():
     import numpy as np
-    rng = np.random.default_rng(0)
-    n, reps = 32, 400
-    nb = int(C.BONDS_PER_PARTICLE * n)
-    lim_q = C.random_level(n, "q6")
-    q6s = []
-    for _ in range(reps):
-        v = rng.normal(size=(nb, 3))
-        az = np.arctan2(v[:, 2], v[:, 0])   # azimuth in the x–z plane
-        q6s.append(abs(np.exp(6j * az).mean()))
-    assert np.mean(np.square(q6s)) * nb == pytest.approx(1.0, rel=0.2)
-    assert np.mean(np.array(q6s) > lim_q) < 0.01
+    rng = np.random.default_rng(1)
+    n, strain, reps = 500, 20.0, 40000
+    lim = C.random_level(n, "q6", strain)
+    e = rng.normal(scale=math.sqrt(C.q6_NOISE_K / (2 * n * strain)), size=(reps, 2))
+    e[:, 0] += C.q6_ANISOTROPY            # the shear-allowed real part
+    q6 = np.linalg.norm(e, axis=1)
+    assert np.mean(q6 > lim) < 3 * C.ALPHA
+    q6_2 = np.hypot(e[:, 0], math.sqrt(3) * e[:, 1])
+    assert np.mean(q6_2 > lim) > 5 * max(np.mean(q6 > lim), C.ALPHA)
 
 
 @pytest.mark.parametrize("phi,e_n,e_t,ordered", [

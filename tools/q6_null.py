@@ -41,7 +41,8 @@ import numpy as np
 #: columns of the output CSV
 COLUMNS = ("phi", "e_n", "e_t", "n_particles", "seed", "status", "Q6", "Q6_err", "Q6_even",
            "Q6_odd", "anisotropy", "Q6_block_mean", "Q6_odd_block_rms", "n_coll", "g_factor",
-           "strain", "solid_fraction", "bonds_per_particle", "cpu_s")
+           "strain", "solid_fraction", "bonds_per_particle", "cpu_s", "q6", "q6_re", "q6_im",
+           "q6_im_block_rms")
 
 
 def q6_parts(acc_y: np.ndarray, ncoll: float) -> tuple[float, float, float]:
@@ -114,6 +115,10 @@ def measure(phi: float, e_n: float, e_t: float, n: int, seed: int = 1, *,
     nc = float(tot[L.A_NCOLL])
     q6, ev, od = q6_parts(tot[L.A_Y6:L.A_Y6 + 14], nc)
     per = np.array([q6_parts(b[L.A_Y6:L.A_Y6 + 14], b[L.A_NCOLL]) for b in blocks])
+    # planar q6 = |⟨exp 6iθ⟩| (θ in the x–z plane): (x, z) → (−x, z) and z → −z conjugate it, so
+    # uniform shear allows the real part and forbids the imaginary part (noise)
+    c6 = tot[L.A_Q6P:L.A_Q6P + 2] / nc
+    im_b = np.array([b[L.A_Q6P + 1] / b[L.A_NCOLL] for b in blocks])
     snap = sim.snapshot()
     sf, nbp = solid_fraction(np.asarray(snap["position"]), float(sim.box[0]),
                              float(snap["le_offset"]))
@@ -126,7 +131,9 @@ def measure(phi: float, e_n: float, e_t: float, n: int, seed: int = 1, *,
             "n_coll": nc, "g_factor": 13.0 / 6.0 * od ** 2 * nc,
             "strain": (doc.get("diagnostics") or {}).get("strain"),
             "solid_fraction": sf, "bonds_per_particle": nbp,
-            "cpu_s": time.process_time() - c0, "Q6_doc": obs.get("Q6")}
+            "cpu_s": time.process_time() - c0, "Q6_doc": obs.get("Q6"),
+            "q6": float(math.hypot(*c6)), "q6_re": float(c6[0]), "q6_im": float(c6[1]),
+            "q6_im_block_rms": float(np.sqrt(np.mean(im_b ** 2)))}
 
 
 def _consts() -> tuple[float, float, float]:
@@ -183,7 +190,7 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
         k_blk = 13.0 / 6.0 * obr ** 2 * n * s / 20.0
         k_err = 13.0 * e ** 2 * n * s
         ok = float(r["solid_fraction"]) < solid_max
-        r["_k_run"], r["_certified"] = k_run, ok
+        r["_k_run"], r["_certified"], r["_s"] = k_run, ok, s
         lines.append(f"| {r['phi']} | {r['e_n']} | {r['e_t']} | {n} | {r['seed']} | "
                      f"{float(r['Q6']):.4f} | {float(r['Q6_even']):.4f} | {od:.4f} | "
                      f"{float(r['anisotropy']):.4f} | {k_run:.3g} | {k_blk:.3g} | {k_err:.3g} | "
@@ -193,6 +200,27 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
     lines += ["", f"Certified disordered runs: {len(cert)}; largest A {max(float(r['anisotropy']) for r in cert):.4f}; "
               f"odd-part K pooled over {nk} runs: mean {m:.3g}, upper 95 % limit {hi:.3g}."
               if cert else "", ""]
+    planar = [r for r in rows if r.get("q6_im") not in (None, "")]
+    if planar:
+        from scipy.stats import chi2
+        lines += ["Planar q6 = |⟨exp 6iθ⟩| of the same runs (real part allowed by the shear, "
+                  "imaginary part forbidden: noise):", "",
+                  "| φ | e_n | e_t | N | seed | q6 | Re | Im | A_q | K_q (2 Im² N S) | certified |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        kq = []
+        for r in planar:
+            re_, im_ = float(r["q6_re"]), float(r["q6_im"])
+            k = 2.0 * im_ ** 2 * int(r["n_particles"]) * r["_s"]
+            aq = math.sqrt(max(re_ ** 2 - im_ ** 2, 0.0))
+            if r["_certified"]:
+                kq.append(k)
+            lines.append(f"| {r['phi']} | {r['e_n']} | {r['e_t']} | {r['n_particles']} | "
+                         f"{r['seed']} | {float(r['q6']):.4f} | {re_:+.4f} | {im_:+.4f} | "
+                         f"{aq:.4f} | {k:.3g} | {'yes' if r['_certified'] else 'no'} |")
+        if kq:
+            m = float(np.mean(kq))
+            lines += ["", f"K_q pooled over {len(kq)} certified runs: mean {m:.3g}, upper 95 % "
+                      f"limit {m * len(kq) / float(chi2.ppf(0.05, len(kq))):.3g}.", ""]
     ks: dict[tuple, list] = {}
     for _, doc in st.documents():
         sc, obs, err = doc.get("scene", {}), doc.get("observables", {}), doc.get("errors", {})
