@@ -41,27 +41,30 @@ BONDS_PER_PARTICLE = 6.0
 #: contact distribution of a disordered fluid (intensive: no 1/N); only the Y_6m with even m
 #: survive the symmetries of uniform shear (rotation by π about the vorticity axis, z → −z), so
 #: the odd-m part of Q6 is pure sampling noise and measures η (tools/q6_null.py,
-#: workflows/results/kumaran2009_table2/q6_null.csv).  Q6_ANISOTROPY: A of the Table 2 run with
-#: the largest Q6 that is certified disordered without Q6 (φ = 0.57, e_n = 0.8, e_t = 1, N = 500:
-#: no solid-like particle; A = 0.038 and 0.044 at N = 256 and 108: intensive)
+#: workflows/results/kumaran2009_table2/q6_null.csv, q6_null.md).  A run is certified disordered
+#: without Q6 when its final configuration has no solid-like particle (ten Wolde et al. 1996) and
+#: no check other than ordering fails.  Q6_ANISOTROPY: the largest A of a certified run, that of
+#: the state with the largest Q6 of the Table 2 store (φ = 0.57, e_n = 0.8, e_t = 1, N = 500;
+#: the same state gives 0.038 and 0.044 at N = 256 and 108: intensive)
 Q6_ANISOTROPY = 0.042
 #: the noise: E[η²] N S = K for N particles over a production strain S (the bonds of a sheared
 #: fluid renew with strain, not per collision: per collision the variance is 7 … 2000 times that
-#: of independent bonds, growing with φ).  K = (13/6) Q6_odd² N S of the six certified disordered
-#: q6_null runs (φ 0.45 … 0.62, N 108 … 500) pooled (mean 2.22; their spread is that of χ²₆
-#: samples), at its upper 95 % confidence limit (36 degrees of freedom): 3.4
-Q6_NOISE_K = 3.4
+#: of independent bonds, growing with φ).  K = (13/6) Q6_odd² N S of the four certified q6_null
+#: runs (φ 0.45 … 0.62, N 256 and 500) pooled (mean 1.60; their spread is that of χ²₆ samples),
+#: at its upper 95 % confidence limit (24 degrees of freedom): 2.76
+Q6_NOISE_K = 2.8
 #: shortest production strain of the noise law: stretches of 0.3 … 0.9 strain (the blocks of the
-#: same runs) have η² N ≤ 1.9, below K/S (the bonds stay correlated over a few strain units), so
-#: a shorter run is given S = K / 1.9 = 1.8
-Q6_MIN_STRAIN = 1.8
+#: certified runs) have η² N ≤ 1.9, below K/S (the bonds stay correlated over a few strain
+#: units), so a shorter run is given S = K / 1.9 = 1.5
+Q6_MIN_STRAIN = 1.5
 #: random-state level of the planar q6 = |⟨exp 6iθ⟩| (θ in the x–z plane, Kumaran 2009 eq. 3.2),
 #: measured as for Q6: uniform shear conjugates ⟨exp 6iθ⟩ under both its symmetries, so the real
 #: part may hold an anisotropy and the imaginary part is noise (tools/q6_null.py).
-#: q6_ANISOTROPY: the largest √(Re² − Im²) of the certified disordered runs
-q6_ANISOTROPY = 0.026
-#: E[η²] N S of q6: 2 Im² N S of the certified runs pooled, upper 95 % limit
-q6_NOISE_K = 2.4
+#: q6_ANISOTROPY: the largest √(Re² − Im²) of the certified runs
+q6_ANISOTROPY = 0.023
+#: E[η²] N S of q6: 2 Im² N S of the four certified runs pooled (mean 0.61), upper 95 % limit
+#: (4 degrees of freedom)
+q6_NOISE_K = 3.4
 #: largest collapse-guard fraction of all collisions: the Table 2 runs (N = 500, TC model,
 #: t_c = 1e-7) have at most 0.2 % outside the two known bad points (p99 0.1 %); 1 % is where the
 #: guard starts to change the dissipation at the percent level
@@ -109,15 +112,15 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                                "then correlate by ≲ g/(2m) = 10 %"),
     "energy_balance": ("|(−P_xy γ̇ − D)/σ| ≤ t(1−α/2, n_blocks−1)", "statistical: the balance is "
                        "exactly 0 in a steady state, α = 1e-3 (3.88 for 20 blocks)"),
-    "ordering_Q6": ("Q6²/σ² ≤ χ'²₁₃(1−α; (A/σ)²), σ² = K/(13 N max(S, 1.8))",
+    "ordering_Q6": ("Q6²/σ² ≤ χ'²₁₃(1−α; (A/σ)²), σ² = K/(13 N max(S, 1.5))",
                     "measured on sheared states certified disordered without Q6 (no solid-like "
                     "particles; tools/q6_null.py): A = 0.042 the largest shear-induced "
-                    "anisotropy (even-m part, N-independent), K = 3.4 the pooled noise constant "
+                    "anisotropy (even-m part, N-independent), K = 2.8 the pooled noise constant "
                     "E[η²]·N·S of the symmetry-forbidden odd-m part (upper 95 % limit), S the "
-                    "production strain, α = 1e-3 (0.061 for N = 500, S = 20)"),
-    "ordering_q6": ("q6²/σ² ≤ χ'²₂(1−α; (A_q/σ)²), σ² = K_q/(2 N max(S, 1.8))",
-                    "measured as ordering_Q6: A_q = 0.026 the largest shear-allowed (real) part "
-                    "of the certified disordered runs, K_q = 2.4 the pooled noise constant of "
+                    "production strain, α = 1e-3 (0.059 for N = 500, S = 20)"),
+    "ordering_q6": ("q6²/σ² ≤ χ'²₂(1−α; (A_q/σ)²), σ² = K_q/(2 N max(S, 1.5))",
+                    "measured as ordering_Q6: A_q = 0.023 the largest shear-allowed (real) part "
+                    "of the certified disordered runs, K_q = 3.4 the pooled noise constant of "
                     "their forbidden (imaginary) parts (upper 95 % limit), α = 1e-3"),
     "shear_rate_fit": ("|fit − γ̇|/σ ≤ t(1−α/2, n_blocks−1)", "statistical, α = 1e-3"),
     "profile_linearity": (f"no bin with |u_x − fit|/(γ̇ L_y) > {MAX_PROFILE_DEVIATION} and > t σ",

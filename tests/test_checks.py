@@ -113,8 +113,8 @@ def test_elastic_shear_long_run_keeps_heating(tmp_path_factory):
 @pytest.mark.parametrize("case", ["crystal", "crystal_6399"])
 def test_crystallised_run_fails_ordering(runs, case):
     bad = _failed(runs[case])
-    # Q6 ≈ 0.47 against 0.23 for N = 108; the planar q6 of the box-aligned lattice (≈ 0.14) is
-    # within the sampling noise of q6 for 108 particles over 0.3 strain (bound 0.30)
+    # Q6 ≈ 0.47 against 0.21 for N = 108; the planar q6 of the box-aligned lattice (≈ 0.14) is
+    # within the sampling noise of q6 for 108 particles over 0.3 strain (bound 0.35)
     assert "ordering_Q6" in bad
     assert "profile_linearity" in bad     # empty y bins: layers
 
@@ -223,8 +223,8 @@ def test_random_level_scaling_in_n_and_strain():
     # a run shorter than one strain unit samples one configuration: the bound of S = 1
     short = C.random_level(108, "Q6", C.Q6_MIN_STRAIN)
     assert C.random_level(108, "Q6", 0.01) == short == C.random_level(108, "Q6")
-    assert C.random_level(500, "Q6", 20.0) == pytest.approx(0.061, abs=1e-3)
-    assert C.random_level(500, "q6", 20.0) == pytest.approx(0.061, abs=1e-3)
+    assert C.random_level(500, "Q6", 20.0) == pytest.approx(0.059, abs=1e-3)
+    assert C.random_level(500, "q6", 20.0) == pytest.approx(0.065, abs=1e-3)
 
 
 def test_random_level_q6_planar_is_a_noise_quantile_above_its_anisotropy():

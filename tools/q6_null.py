@@ -174,7 +174,7 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
              f"Table 2 Q6), K = {_consts()[1]:g} (the certified runs' odd-part K pooled, upper "
              f"95 % limit), S ≥ {_consts()[2]:g}.", "",
              "| φ | e_n | e_t | N | seed | Q6 | Q6_even | Q6_odd | A | K (odd, run) | "
-             "K (odd, blocks) | K (σ(Q6)) | solid-like | certified disordered |",
+             "K (odd, blocks) | K (σ(Q6)) | solid-like | certified disordered (no solid-like particle, no other check fails) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     with csv_path.open() as fh:
         rows = list(csv.DictReader(fh))
@@ -189,12 +189,18 @@ def summary(csv_path: Path, store_dir: Path, solid_max: float = 0.01) -> str:
         k_run = 13.0 / 6.0 * od ** 2 * n * s
         k_blk = 13.0 / 6.0 * obr ** 2 * n * s / 20.0
         k_err = 13.0 * e ** 2 * n * s
-        ok = float(r["solid_fraction"]) < solid_max
+        # certified: disordered (no solid-like particles) and a valid run by every other check
+        from hybridshear.sweep.verdict import verdict_of
+        other = [c for c in (verdict_of(doc, rejudge=True)["failed_checks"] if doc else ["none"])
+                 if not c.startswith("ordering_")]
+        ok = float(r["solid_fraction"]) < solid_max and not other
+        r["_other"] = other
         r["_k_run"], r["_certified"], r["_s"] = k_run, ok, s
         lines.append(f"| {r['phi']} | {r['e_n']} | {r['e_t']} | {n} | {r['seed']} | "
                      f"{float(r['Q6']):.4f} | {float(r['Q6_even']):.4f} | {od:.4f} | "
                      f"{float(r['anisotropy']):.4f} | {k_run:.3g} | {k_blk:.3g} | {k_err:.3g} | "
-                     f"{float(r['solid_fraction']):.3f} | {'yes' if ok else 'no'} |")
+                     f"{float(r['solid_fraction']):.3f} | "
+                     f"{'yes' if ok else 'no' + (' (fails ' + ', '.join(other) + ')' if other else '')} |")
     m, hi, nk = pooled_k(rows, store_dir, solid_max)
     cert = [r for r in rows if r["_certified"]]
     lines += ["", f"Certified disordered runs: {len(cert)}; largest A {max(float(r['anisotropy']) for r in cert):.4f}; "
