@@ -313,7 +313,7 @@ def judged(doc: dict) -> dict:
     return d
 
 
-def table1_row(key: tuple[float, float], docs: list) -> dict:
+def table1_row(key: tuple[float, float], docs: list, grid: list[float] | None = None) -> dict:
     """Seed 001 Table 1 from the checks: walking up in φ, φ_max is the last φ before the first
     point whose verdict is not ok, ``first_failure`` the first check that point fails.
     ``complete`` says whether the walk reached that failure (or the grid's top, 0.635); an
@@ -328,7 +328,13 @@ def table1_row(key: tuple[float, float], docs: list) -> dict:
             break
         best = phi
     top = max((phi for phi, _ in docs), default=math.nan)
-    complete = first is not None or top >= PHI_T1_TOP - 1e-9
+    have = {round(phi, 3) for phi, _ in docs}
+    below = at if at is not None else top
+    missing = [p for p in (grid or []) if p < below - 1e-9 and round(p, 3) not in have]
+    complete = (first is not None or top >= PHI_T1_TOP - 1e-9) and not missing
+    if missing and first is not None:
+        best = math.nan
+        first = f"{first} (at φ = {at:g}; {len(missing)} grid points below not run yet)"
     if first is None:
         first = (f"none up to {PHI_T1_TOP:g}" if complete else "not run yet" if not docs else
                  f"not reached: all ok up to {top:g} (walk unfinished)")
@@ -357,7 +363,7 @@ def analyse(out: Path, store: Store, main: list[Scene], extra: list[Scene], pr: 
             sweep_wall: float, workers: int, quick: bool) -> str:
     fams = {(a, t): [(phi, judged(d)) for phi, d in family_docs(store, main, a, t)]
             for (a, t) in FAMILIES}
-    stab = {k: table1_row(k, v) for k, v in fams.items()}
+    stab = {k: table1_row(k, v, table1_grid(*k, pr)) for k, v in fams.items()}
     fits = {k: fit_family(fams[k], stab[k]["phi_max"]) if math.isfinite(stab[k]["phi_max"])
             else None for k in FAMILIES}
     before = _committed_table2(out / "table2.csv")
