@@ -32,8 +32,8 @@ EDMD_GOOD = dict(phi=0.3, e_n=0.9, n_particles=108, equilibrate=100.0, produce=2
                  n_blocks=10, seed=1)
 #: one collision per particle from the FCC start, no equilibration
 EDMD_FCC = dict(phi=0.5, e_n=0.9, n_particles=108, equilibrate=0.0, produce=1.0, seed=1)
-DSMC_GOOD = dict(phi=0.2, e_n=0.8, drive="none", n_particles=1000, equilibrate=10.0,
-                 produce=30.0, seed=11)
+DSMC_GOOD = dict(phi=0.2, e_n=0.8, drive="none", n_particles=1000, equilibrate=80.0,
+                 produce=200.0, seed=11)
 LAMMPS_SOFT = dict(phi=0.3, e_n=0.9, n_particles=108, stiffness=1e4, equilibrate_strain=0.5,
                    produce_strain=1.0, seed=10)
 
