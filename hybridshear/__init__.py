@@ -6,13 +6,16 @@ soft-sphere driver (:mod:`hybridshear.lammps`) and closed-form kinetic theory
 Each method is an entry of :mod:`hybridshear.methods` and returns a :class:`Result`
 (:mod:`hybridshear.io.result`); the layers are described in ARCHITECTURE.md.
 """
-from hybridshear.scene import Scene, SceneError
+from hybridshear.errors import SceneError
 
 __version__ = "0.1.0"
 __all__ = ["Result", "Scene", "SceneError", "__version__"]
 
 
 def __getattr__(name):
+    if name == "Scene":  # on first use: the console script must start light (Ctrl-C, cli.main)
+        from hybridshear.scene import Scene
+        return Scene
     if name == "Result":
         from hybridshear.io.result import Result
         return Result

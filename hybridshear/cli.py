@@ -115,11 +115,14 @@ def _json_to_stdout(ns: argparse.Namespace) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
     try:
+        parser = build_parser()  # imports numpy, Numba, … (seconds): Ctrl-C may come here
         ns = parser.parse_args(argv)
     except BrokenPipeError:  # --help into a closed pipe
         return _quiet_broken_pipe() if _stdout_reader_gone() else 1
+    except KeyboardInterrupt:
+        print("hybridshear: interrupted", file=sys.stderr)
+        return 130
     if not getattr(ns, "func", None):
         parser.print_help()
         return 2

@@ -118,6 +118,12 @@ class Gen:
         mode = "subprocess" if r.random() < SUBPROCESS_SHARE else "fork"
         if any(s.signal for s in steps) and r.random() < 4 * SUBPROCESS_SHARE:
             mode = "subprocess"
+        if mode == "subprocess":
+            # a fresh interpreter needs ~0.5 s (idle machine) before hybridshear's code runs: a
+            # signal then meets Python's own start-up, not the package; later ones are the test
+            for s in steps:
+                if s.signal:
+                    s.delay = round(max(s.delay, 1.5) + 1.0, 2)
         return Case(i, command, kind, self.setup, steps, mode, r.choice(UMASKS), user, self.tags)
 
     # helpers
@@ -133,7 +139,7 @@ class Gen:
 
     def out_path(self, what: str, kind: str | None = None) -> str:
         """An output path of one of many kinds; sets up what it needs."""
-        kinds = ["file"] * 10 + ["-", "/dev/null", "/dev/full", "nullclone", "fullclone", "dir",
+        kinds = ["file"] * 22 + ["-", "/dev/null", "/dev/full", "nullclone", "fullclone", "dir",
                                  "rodir", "loop", "noparent", "fileparent", "dangling", "long",
                                  "existing", "symlink", "space name"]
         k = kind or self.pick(kinds)
@@ -147,9 +153,11 @@ class Gen:
             return k
         if k == "nullclone":
             self.setup.append(["mknod", "nullclone", "1", "3"])
+            self.setup.append(["chmod", "nullclone", "666"])
             return "nullclone"
         if k == "fullclone":
             self.setup.append(["mknod", "fullclone", "1", "7"])
+            self.setup.append(["chmod", "fullclone", "666"])
             return "fullclone"
         if k == "dir":
             self.setup.append(["mkdir", "adir"])
@@ -250,6 +258,14 @@ class Gen:
         except (ValueError, IndexError):
             return False
         return math.isfinite(v) and v > cap
+
+    def tiny(self, argv: list[str], flag: str, floor: float = 1e-3) -> bool:
+        """True if a step-size flag is so small that the run is effectively endless."""
+        try:
+            v = float(argv[argv.index(flag) + 1])
+        except (ValueError, IndexError):
+            return False
+        return 0 < v < floor
 
     def with_signal(self, argv: list[str], force: bool = False, resume: bool = True) -> list[Step]:
         """Maybe (or surely) interrupt the step; after INT/KILL of an EDMD run with a checkpoint,
@@ -424,7 +440,7 @@ class Gen:
         if self.maybe(0.05):
             argv += ["--scene", self.badtoml()]
         huge = (self.guard_cost(argv, "--produce", 50) or self.guard_cost(argv, "--equilibrate", 50)
-                or self.guard_cost(argv, "--max-collisions", 1000))
+                or self.guard_cost(argv, "--max-collisions", 1000) or self.tiny(argv, "--dt"))
         return self.with_signal(argv, force=huge)
 
     def _dsmc_signal(self) -> list[Step]:
@@ -766,14 +782,18 @@ def _child(argv: list[str], case_dir: Path, umask: int, user: str, out: Path, er
         signal.signal(signal.SIGPIPE, signal.SIG_IGN)
         sys.argv = ["hybridshear"] + argv
         from hybridshear.cli import main
+        entered = False
         try:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+            entered = True  # a signal before this line came before the command started
             rc = main(argv)
         except SystemExit as exc:
             rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
             if not isinstance(exc.code, int) and exc.code is not None:
                 print(exc.code, file=sys.stderr)
         except KeyboardInterrupt:  # as the interpreter: a traceback and death by SIGINT
-            traceback.print_exc()
+            if entered:
+                traceback.print_exc()
             sys.stderr.flush()
             signal.signal(signal.SIGINT, signal.SIG_DFL)
             os.kill(os.getpid(), signal.SIGINT)
@@ -838,9 +858,12 @@ def invoke(step: Step, case: Case, case_dir: Path, k: int, wall_limit: float) ->
     else:
         sys.stdout.flush()
         sys.stderr.flush()
+        # signals wait until the child is a ``hybridshear`` process (not in at-fork hooks)
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         pid = os.fork()
         if pid == 0:
             _child(step.argv, case_dir, case.umask, case.user, out, err)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     sent = None
     timed_out = False
     status = None

@@ -661,7 +661,11 @@ class Simulation:
                 from hybridshear.edmd.drive import DrivenRun
                 self.drive_run = DrivenRun(self)
                 return self.drive_run.run(progress, operations)
-            from hybridshear.edmd.cooling import CoolingRun
+            from hybridshear.edmd.cooling import RESCALE_INTERVAL, CoolingRun
+            need = 2 * self.scene.n_blocks * RESCALE_INTERVAL  # two stretches per block
+            if self.scene.produce < need:
+                raise SceneError(f"produce={self.scene.produce:g} is invalid for {what} with "
+                                 f"n_blocks={self.scene.n_blocks}: allowed produce >= {need:g}")
             self.cooling_run = CoolingRun(self)
             return self.cooling_run.run(progress, operations)
         problem = steady_state_problem(self.scene)
@@ -805,7 +809,7 @@ class Simulation:
             raise SceneError(f"H5MD file {path}: cannot start from it ({exc})") from None
         want = box_length(scene)
         if not np.allclose(box, want, rtol=1e-9):
-            raise SceneError(f"H5MD file {path}: box {tuple(np.round(box, 6))} does not match the "
+            raise SceneError(f"H5MD file {path}: box {tuple(np.round(box, 6).tolist())} does not match the "
                              f"scene (phi={scene.phi}, n_particles={scene.n_particles} give edge "
                              f"{want:.6f})")
         if pos.shape != (scene.n_particles, 3):
@@ -881,7 +885,7 @@ class Simulation:
         ref = cls(saved)
         if not np.array_equal(self.box, ref.box):
             raise CheckpointError(f"checkpoint {path}: box {self.box.tolist()} does not match the "
-                                  f"scene (edge {ref.box[0]!r})")
+                                  f"scene (edge {float(ref.box[0])!r})")
         fresh = ref.s
         for k in STATE:
             a, b = self.s[k], fresh[k]

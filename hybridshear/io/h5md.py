@@ -211,8 +211,8 @@ class H5MDWriter:
                     raise ValueError(f"H5MD file {self.path}: {name}={new!r} does not match the "
                                      f"file's {name}={old!r}; cannot append")
             if not np.allclose(np.asarray(par["box"]), self.box, rtol=1e-12, atol=0):
-                raise ValueError(f"H5MD file {self.path}: box={tuple(self.box)} does not match "
-                                 f"the file's box={tuple(np.asarray(par['box']))}; cannot append")
+                raise ValueError(f"H5MD file {self.path}: box={tuple(np.asarray(self.box).tolist())} does "
+                                 f"not match the file's box={tuple(np.asarray(par['box']).tolist())}; cannot append")
             old_scene = json.loads(par["scene"])
             for k in sorted(set(old_scene) | set(self.scene)):
                 if k in RESUMABLE_KEYS:
