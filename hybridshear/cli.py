@@ -110,6 +110,26 @@ def _quiet_broken_pipe() -> int:
     return EXIT_BROKEN_PIPE
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an interrupt so that every command ends as on Ctrl-C (one line, its
+    children and temporary files cleaned up, exit 128 + 15)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__("SIGTERM")
+        self.signum = int(signum)
+
+
+def _sigterm_interrupts() -> None:
+    """SIGTERM raises :class:`Terminated` (unless someone set another handler, or ignores it)."""
+    import signal
+    import threading
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        def handler(signum, frame):
+            raise Terminated(signum)
+        signal.signal(signal.SIGTERM, handler)
+
+
 def _json_to_stdout(ns: argparse.Namespace) -> bool:
     return any(getattr(ns, k, None) == "-" for k in ("json", "json_path"))
 
@@ -127,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     from hybridshear.io import atomic
+    _sigterm_interrupts()
     real_stdout = sys.stdout
     if _json_to_stdout(ns):
         # ``--json -``: the document is the only thing on stdout; the summary goes to stderr

@@ -116,8 +116,11 @@ class Gen:
         if os.geteuid() == 0 and (r.random() < 0.25 or "needs_nobody" in self.tags):
             user = "nobody"
         mode = "subprocess" if r.random() < SUBPROCESS_SHARE else "fork"
-        if any(s.signal for s in steps) and r.random() < 4 * SUBPROCESS_SHARE:
+        if any(s.signal for s in steps) and r.random() < 3 * SUBPROCESS_SHARE:
             mode = "subprocess"
+        if mode == "subprocess" and user == "nobody":  # nobody cannot exec this interpreter
+            mode = "fork" if "needs_nobody" in self.tags else mode
+            user = "self" if mode == "subprocess" else user
         if mode == "subprocess":
             # a fresh interpreter needs ~0.5 s (idle machine) before hybridshear's code runs: a
             # signal then meets Python's own start-up, not the package; later ones are the test
@@ -632,7 +635,7 @@ class Gen:
                                 ["observables", "--json"]]))]
 
 
-SUBPROCESS_SHARE = 0.04
+SUBPROCESS_SHARE = 0.015
 
 
 # ------------------------------------------------------------------------------------ fixtures
@@ -856,6 +859,8 @@ def invoke(step: Step, case: Case, case_dir: Path, k: int, wall_limit: float) ->
                                     preexec_fn=_preexec(case.umask, case.user), env=env)
         pid = proc.pid
     else:
+        for f in (out, err):  # (a child killed at once has not opened them)
+            f.touch()
         sys.stdout.flush()
         sys.stderr.flush()
         # signals wait until the child is a ``hybridshear`` process (not in at-fork hooks)
@@ -1111,7 +1116,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=str, help="comma-separated case ids to run (of the same seed)")
     ap.add_argument("--kinds", type=str, help="comma-separated case kinds to keep")
     ap.add_argument("--wall-limit", type=float, default=60.0)
-    ap.add_argument("--subprocess-share", type=float, default=0.04)
+    ap.add_argument("--subprocess-share", type=float, default=0.015,
+                    help="share of cases run as python -m hybridshear (x3 for signal cases)")
     ap.add_argument("--fixtures", type=Path, help="reuse this fixture folder")
     ap.add_argument("--keep", action="store_true", help="keep the folders of passing cases")
     a = ap.parse_args(argv)
@@ -1141,7 +1147,12 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     with open(a.out / "cases.jsonl", "w") as log:
         for j, case in enumerate(cases):
-            r = run_case(case, a.out, fx, a.wall_limit)
+            try:
+                r = run_case(case, a.out, fx, a.wall_limit)
+            except Exception as exc:  # noqa: BLE001 -- the harness's own failure, not the case's
+                r = {"id": case.id, "command": case.command, "kind": case.kind,
+                     "mode": case.mode, "user": case.user, "tags": case.tags, "steps": [],
+                     "failures": [f"harness error {type(exc).__name__}: {exc}"]}
             results.append(r)
             log.write(json.dumps(r) + "\n")
             log.flush()

@@ -419,7 +419,8 @@ class DSMCSimulation:
         w = np.array([m["samples"] for m in ms], float)
         out = {}
         for k in ("phi_x", "even", "odd", "R_even", "R_odd"):
-            out[k] = np.average(np.array([m[k] for m in ms]), axis=0, weights=w)
+            out[k] = np.average(np.array([m[k] for m in ms]), axis=0,
+                                weights=w if w.sum() > 0 else None)  # no samples: plain mean
         out["xi"], out["mb"] = ms[0]["xi"], ms[0]["mb"]
         return out
 

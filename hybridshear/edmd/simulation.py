@@ -805,7 +805,7 @@ class Simulation:
                     if "observables/lees_edwards_offset" in f else 0.0
         except SceneError:
             raise
-        except (OSError, KeyError, ValueError, IndexError) as exc:
+        except (OSError, KeyError, ValueError, IndexError, RuntimeError) as exc:
             raise SceneError(f"H5MD file {path}: cannot start from it ({exc})") from None
         want = box_length(scene)
         if not np.allclose(box, want, rtol=1e-9):

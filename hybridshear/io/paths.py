@@ -172,7 +172,7 @@ def check_h5md_target(path: PathLike, scene: Mapping[str, Any], *, overwrite: bo
         with h5py.File(path, "r") as f:
             par = f["parameters/hybridshear"].attrs
             old = json.loads(par["scene"])
-    except (OSError, KeyError, ValueError, TypeError):
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError):  # RuntimeError: damaged
         raise _error(f"{flag} {path}: exists and is not a hybridshear H5MD trajectory; "
                      f"{hint}") from None
     a, b = _comparable(old), _comparable(scene)

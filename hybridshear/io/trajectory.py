@@ -510,7 +510,10 @@ def open_trajectory(path: str | Path, *, dt: float | None = None,
         h5 = is_h5md(p)
     except OSError as exc:
         raise TrajectoryError(f"trajectory {p}: cannot be read ({exc})") from None
-    u, meta = _open_h5md(p) if h5 else _open_dump(p, dt, shear_rate)
+    try:
+        u, meta = _open_h5md(p) if h5 else _open_dump(p, dt, shear_rate)
+    except (OSError, RuntimeError) as exc:  # h5py on a damaged file: RuntimeError, OSError
+        raise TrajectoryError(f"trajectory {p}: damaged, cannot be read ({exc})") from None
     try:
         _check_times(meta)
     except TrajectoryError:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from hybridshear.errors import InputError
 from hybridshear.planner.model import (DOCUMENT_NAME, fit_model, format_answer, load_model,
+                                       plan_with_model,
                                        observable_key, plan)
 
 
@@ -83,7 +84,8 @@ def main(ns: argparse.Namespace) -> int:
             model = load_model(ns.model)
         except (json.JSONDecodeError, UnicodeDecodeError):
             raise InputError(f"--model={ns.model!r} is invalid: not a JSON model") from None
-    res = plan(ns.phi, ns.e_n, ns.observable, ns.tolerance, e_t=ns.e_t, model=model)
+    res = plan_with_model(ns.model, model, ns.phi, ns.e_n, ns.observable, ns.tolerance,
+                          e_t=ns.e_t)
     if ns.json:
         json.dump(res, sys.stdout, indent=1, ensure_ascii=False)
         sys.stdout.write("\n")

@@ -319,7 +319,7 @@ def fit_model(sa_csv: str | Path, crosscheck_csv: str | Path | None = None,
 def load_model(path: str | Path | None = None) -> dict[str, Any]:
     """The shipped model (or the one at ``path``)."""
     doc = json.loads(Path(path or MODEL_PATH).read_text())
-    if doc.get("schema") != MODEL_SCHEMA:
+    if not isinstance(doc, dict) or doc.get("schema") != MODEL_SCHEMA:
         raise InputError(f"model={path!s} is invalid: allowed a {MODEL_SCHEMA} document")
     return doc
 
@@ -676,3 +676,22 @@ def format_answer(res: dict[str, Any]) -> str:
                      f"{'' if a['meets'] else ' (misses)'}")
     lines += [f"  note: {n}" for n in res["notes"]]
     return "\n".join(lines)
+
+
+def plan_with_model(model_path: str | Path | None, model: dict[str, Any], *args: Any,
+                    **kwargs: Any) -> dict[str, Any]:
+    """:func:`plan` with ``model`` read from the user's ``model_path``: a model that lacks an
+    entry the planner reads (or holds the wrong kind of value there) is refused in one line
+    naming the file, not a traceback.  With the shipped model (``model_path`` None) it is
+    :func:`plan` itself."""
+    if model_path is None:
+        return plan(*args, model=model, **kwargs)
+    try:
+        return plan(*args, model=model, **kwargs)
+    except InputError:
+        raise
+    except (KeyError, TypeError, IndexError, AttributeError) as exc:
+        what = f"entry {exc!s} missing" if isinstance(exc, KeyError) else \
+            f"an entry is malformed ({type(exc).__name__}: {exc})"
+        raise InputError(f"model={model_path!s} is invalid: {what}; allowed a {MODEL_SCHEMA} "
+                         "document as hybridshear plan --refit … --write-model writes it") from None

@@ -44,7 +44,7 @@ from hybridshear import methods
 from hybridshear.checks import verdict_summary as verdict_line, warn
 from hybridshear.errors import InputError
 from hybridshear.planner.command import _float, add_question_flags
-from hybridshear.planner.model import load_model, plan
+from hybridshear.planner.model import load_model, plan, plan_with_model
 from hybridshear.progress import add_progress_flags
 from hybridshear.scene import BaseScene, allowed_range, coerce
 
@@ -277,7 +277,8 @@ def main(ns: argparse.Namespace) -> int:
     asked = None if ns.method == AUTO else methods.get(ns.method)
     if asked is not None and ns.phi < asked.phi_min:  # the method's φ range first: its scene names it
         asked.steady_scene_class(phi=ns.phi, e_n=ns.e_n, e_t=ns.e_t)
-    res = plan(ns.phi, ns.e_n, ns.observable, ns.tolerance, e_t=ns.e_t, model=model)
+    res = plan_with_model(ns.model, model, ns.phi, ns.e_n, ns.observable, ns.tolerance,
+                          e_t=ns.e_t)
     method = res["choice"]["method"] if asked is None else ns.method
     opt = _pick(res, method)
     if opt is None:

@@ -85,7 +85,8 @@ def _inspect(path: Path, key: str) -> tuple[dict[str, Any] | None, BadDocument |
         return None, None
     try:
         doc = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, LookupError) as exc:  # LookupError:
+        # json guesses UTF-16/32 from leading NUL bytes and may name a codec that cannot decode
         what = "empty" if not text.strip() else "not JSON (truncated or garbage)"
         return None, BadDocument(key, path, "unreadable", f"{what}: {exc}")
     if not isinstance(doc, dict):
