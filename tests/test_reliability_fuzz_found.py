@@ -100,3 +100,85 @@ def test_h5md_start_of_another_box_names_plain_numbers(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "does not match" in err
     assert "np.float64" not in err and "float64" not in err
+
+
+def test_dsmc_with_a_collision_cap_below_one_block_of_samples(tmp_path, capsys):
+    """``dsmc --drive antidrag --max-collisions 10 --lambda-start 2`` (the cap ends the run
+    before the velocity distribution is sampled): ZeroDivisionError "Weights sum to zero" from
+    the replica-weighted marginal; now the run ends with a document."""
+    out = tmp_path / "r.json"
+    rc = cli.main(["dsmc", "--phi", "0.3", "--e-n", "0.5", "--n-particles", "333", "--drive",
+                   "antidrag", "--equilibrate", "0", "--produce", "5", "--n-blocks", "2",
+                   "--max-collisions", "10", "--quiet", "--json", str(out)])
+    assert rc in (0, 1)
+    assert out.is_file()
+
+
+def _flipped(data: bytes, seed: int, n: int = 8) -> bytes:
+    import random
+    buf = bytearray(data)
+    r = random.Random(seed)
+    for _ in range(n):
+        k = r.randrange(len(buf))
+        buf[k] ^= 1 << r.randrange(8)
+    return bytes(buf)
+
+
+def test_damaged_h5md_is_one_line_for_analyze_and_start(tmp_path, capsys):
+    """``analyze bad.h5md`` of an H5MD file with flipped bits: h5py's RuntimeError ("Unable to
+    synchronously check link existence (unknown symbol table entry cache type)") as a traceback;
+    also from ``edmd --start-h5md``.  Every damaged copy is now exit 2 (or a result when the
+    flips hit only data)."""
+    h5 = tmp_path / "a.h5md"
+    assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                     "--produce", "4", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "0.02", "--quiet"]) == 0
+    data = h5.read_bytes()
+    header = 4096  # metadata (superblock, object headers, symbol tables) sits up front
+    for seed in range(40):
+        bad = tmp_path / f"bad{seed}.h5md"
+        bad.write_bytes(_flipped(data[:header], seed) + data[header:])
+        capsys.readouterr()
+        for argv in (["analyze", str(bad), "--what", "msd", "--quiet"],
+                     ["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                      "--produce", "2", "--n-blocks", "2", "--start-h5md", str(bad), "--quiet"]):
+            rc = cli.main(argv)  # raises (the test fails) on a traceback
+            err = capsys.readouterr().err
+            assert rc in (0, 1, 2), (seed, argv[0], rc, err)
+            if rc == 2:
+                assert len(err.strip().splitlines()) == 1, err
+
+
+def test_store_document_of_nul_bytes_is_named_not_a_traceback(tmp_path, capsys):
+    """``table STORE`` with a document ``\\x00{]garbage``: json guesses UTF-16-BE from the NUL
+    and raises LookupError (not a JSONDecodeError): a traceback; now the document is named as
+    unreadable."""
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "0123456789abcdef.json").write_bytes(b"\x00{]garbage")
+    rc = cli.main(["table", str(store)])
+    err = capsys.readouterr().err
+    assert rc in (0, 2)
+    assert "0123456789abcdef.json" in err
+
+
+@pytest.mark.parametrize("text", ["null", "42", "[1]", '{"schema": "hybridshear.plan_model/1"}',
+                                  "shipped-with-edmd-null"])
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_plan_model_file_without_a_model_is_refused(tmp_path, capsys, text, command):
+    """``plan --model M`` / ``run --model M`` where M is valid JSON but not a model (null, a
+    number, a list, a bare schema line, the shipped model with an entry nulled):
+    AttributeError / KeyError / TypeError tracebacks; now one line naming the model, exit 2."""
+    import json
+    from hybridshear.planner.model import MODEL_PATH
+    m = tmp_path / "model.json"
+    if text == "shipped-with-edmd-null":
+        doc = json.loads(Path(MODEL_PATH).read_text())
+        doc["edmd"] = None
+        text = json.dumps(doc)
+    m.write_text(text)
+    argv = [command, "--phi", "0.5", "--e-n", "0.9", "--observable", "T", "--model", str(m)]
+    rc = cli.main(argv + (["--dry-run"] if command == "run" else []))
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "model" in err and "invalid" in err

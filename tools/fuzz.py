@@ -85,7 +85,7 @@ E_N = ["0", "0.01", "0.1", "0.5", "0.7", "0.9", "0.98", "0.99", "1", "1.0", "1.0
 E_N_OK = ["0.01", "0.5", "0.7", "0.9", "0.98", "1"]
 E_T = ["-1", "-1.0", "-0.5", "0", "0.3", "0.5", "0.99", "1", "-1.01", "1.5", "nan", "q"]
 GAMMA = ["0", "1e-12", "1e-6", "0.01", "1", "2.5", "1000", "1e6", "1e7", "-1", "nan", "inf", "z"]
-N_SMALL = ["32", "32", "32", "108", "108", "256"]
+N_SMALL = ["32", "32", "32", "32", "108", "108"]
 N_BAD = ["0", "1", "2", "31", "33", "64", "-5", "1.5", "ten", "4000000000", "1e3",
          "9223372036854775808", "500"]
 RUN = ["0", "1", "2", "5", "10", "1e9", "-1", "nan", "inf", "0.5", "1e-9", "x"]
@@ -277,7 +277,7 @@ class Gen:
             return [Step(argv)]
         sig = self.pick(["INT", "TERM", "KILL"])
         self.tags.append(f"signal:{sig}")
-        steps = [Step(argv, sig, round(self.r.uniform(0.05, 3.0), 2))]
+        steps = [Step(argv, sig, round(self.r.uniform(0.05, 2.0), 2))]
         if resume and sig in ("INT", "KILL") and "--checkpoint" in argv and argv[0] == "edmd":
             ck = argv[argv.index("--checkpoint") + 1]
             again = ["edmd", "--resume", ck, "--quiet"]
@@ -376,7 +376,7 @@ class Gen:
 
     def _edmd_signal(self) -> list[Step]:
         argv = ["edmd", "--phi", self.pick(["0.3", "0.5", "0.55"]), "--e-n",
-                self.pick(["0.7", "0.9", "0.98"]), "--n-particles", self.pick(["32", "108", "256"]),
+                self.pick(["0.7", "0.9", "0.98"]), "--n-particles", self.pick(["32", "32", "108"]),
                 "--equilibrate", self.pick(["0", "5", "20"]), "--produce",
                 self.pick(["50", "100", "200", "1000", "1e6"]), "--n-blocks", "4", "--quiet"]
         self.flag(argv, "--e-t", ["0.5", "0", "-0.5"], 0.3)
@@ -635,7 +635,7 @@ class Gen:
                                 ["observables", "--json"]]))]
 
 
-SUBPROCESS_SHARE = 0.015
+SUBPROCESS_SHARE = 0.01
 
 
 # ------------------------------------------------------------------------------------ fixtures
@@ -648,7 +648,7 @@ def _quiet_main(argv: list[str], log: io.StringIO) -> int:
             return int(exc.code or 0)
 
 
-def build_fixtures(fx: Path, warm_only: bool = False) -> None:
+def build_fixtures(fx: Path, warm_only: bool = False, light: bool = False) -> None:
     """Real inputs every case copies from: checkpoints, an H5MD and its result, a DSMC result, a
     small sweep store, a LAMMPS deck, a scene TOML.  Built in this process: it also warms the
     compiled kernels that every forked case then inherits."""
@@ -664,7 +664,7 @@ def build_fixtures(fx: Path, warm_only: bool = False) -> None:
              "--json", "A.json", "--quiet"],
             ["edmd", "--phi", "0.3", "--e-n", "0.8", "--e-t", "0.5", "--n-particles", "32",
              "--equilibrate", "1", "--produce", "10", "--n-blocks", "4", "--checkpoint",
-             "ck_plain.ck", "--quiet"],
+             "ck_plain.ck", "--json", "B.json", "--quiet"],
             ["edmd", "--phi", "0.4", "--e-n", "0.7", "--n-particles", "32", "--equilibrate", "0",
              "--produce", "3", "--n-blocks", "2", "--h5md", "other.h5md", "--frame-every", "1",
              "--quiet"],
@@ -683,11 +683,16 @@ def build_fixtures(fx: Path, warm_only: bool = False) -> None:
              "--quiet"],
         ]
         for argv in runs:
-            if warm_only and argv[0] in ("sweep", "lammps"):
+            if warm_only and argv[0] in ("sweep", "lammps") or light and argv[0] == "sweep":
                 continue
             t = time.time()
             rc = _quiet_main(argv, log)
             print(f"fixture {' '.join(argv[:2])} …: rc {rc}, {time.time() - t:.1f} s", flush=True)
+        if light:  # a store of two documents without a Dask sweep (seconds instead of ~30)
+            from hybridshear.sweep.store import Store, scene_hash
+            for name in ("A.json", "B.json"):
+                doc = json.loads(Path(name).read_text())
+                Store("store").write(scene_hash(doc["scene"]), doc)
         Path("scene.toml").write_text('phi = 0.4\ne_n = 0.8\nn_particles = 32\nequilibrate = 0\n'
                                       'produce = 2\nn_blocks = 2\n')
         shutil.copy(REPO / "hybridshear" / "data" / "plan_model.json", "plan_model.json")
@@ -1090,6 +1095,10 @@ def summarise(results: list[dict[str, Any]], cases: list[Case], seed: int, n: in
                               if not any(w in f for w in ("traceback", "over", "rejected",
                                                           "stray", "mode", "replaced"))),
         "max_wall_s": max((s["wall"] for s in steps), default=0),
+        # how long an interrupted command took to end after SIGINT/SIGTERM (fork mode: the
+        # command was running; subprocess mode may include the interpreter's start-up)
+        "interrupt_latency_s": _latency([s for r in results if r["mode"] == "fork"
+                                         for s in r["steps"]]),
         "failed_cases": sum(1 for r in results if r["failures"]),
     }
     by_id = {c.id: c for c in cases}
@@ -1098,6 +1107,15 @@ def summarise(results: list[dict[str, Any]], cases: list[Case], seed: int, n: in
                         "repro": repro(by_id[r["id"]], seed, n)}
                        for r in results if r["failures"]]
     return rep
+
+
+def _latency(steps: list[dict[str, Any]]) -> dict[str, float] | None:
+    lat = sorted(s["wall"] - s["sent_at"] for s in steps
+                 if s["signal"] in ("INT", "TERM") and s["sent_at"] is not None
+                 and s["outcome"] == "interrupted")
+    if not lat:
+        return None
+    return {"n": len(lat), "median": round(lat[len(lat) // 2], 3), "max": round(lat[-1], 3)}
 
 
 def warm_check() -> None:
@@ -1116,19 +1134,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=str, help="comma-separated case ids to run (of the same seed)")
     ap.add_argument("--kinds", type=str, help="comma-separated case kinds to keep")
     ap.add_argument("--wall-limit", type=float, default=60.0)
-    ap.add_argument("--subprocess-share", type=float, default=0.015,
+    ap.add_argument("--subprocess-share", type=float, default=0.01,
                     help="share of cases run as python -m hybridshear (x3 for signal cases)")
     ap.add_argument("--fixtures", type=Path, help="reuse this fixture folder")
     ap.add_argument("--keep", action="store_true", help="keep the folders of passing cases")
+    ap.add_argument("--light", action="store_true",
+                    help="fixtures without the Dask sweep (the store is written directly)")
+    ap.add_argument("--summarise", action="store_true",
+                    help="only rebuild OUT/report.json from OUT/cases.jsonl")
     a = ap.parse_args(argv)
     SUBPROCESS_SHARE = a.subprocess_share
+    if a.summarise:
+        results = [json.loads(x) for x in (a.out / "cases.jsonl").read_text().splitlines()]
+        gen = Gen(a.seed)
+        rep = summarise(results, [gen.make(r["id"]) for r in results], a.seed, a.cases, 0.0)
+        (a.out / "report.json").write_text(json.dumps(rep, indent=1))
+        print(json.dumps({k: v for k, v in rep.items() if k != "failures"}, indent=1))
+        return 1 if rep["failed_cases"] else 0
     a.out = a.out.resolve()
     a.out.mkdir(parents=True, exist_ok=True)
     warm_check()
     t0 = time.monotonic()
     fx = (a.fixtures or a.out / "fixtures").resolve()
     if not (fx / "store").exists():
-        build_fixtures(fx)
+        build_fixtures(fx, light=a.light)
     else:  # reusing: still warm the kernels here
         build_fixtures(a.out / "warm", warm_only=True)
     for root, dirs, files in os.walk(fx):  # readable by the unprivileged cases

@@ -218,6 +218,7 @@ def _plots(coll, outdir: Path) -> list[str]:
 
 
 def main(ns: argparse.Namespace) -> int:
+    from hybridshear.checks import finish, warn
     from hybridshear.io.result import cpu_seconds, make_result, write_result
 
     t0, c0 = time.time(), cpu_seconds()
@@ -249,7 +250,8 @@ def main(ns: argparse.Namespace) -> int:
                          "shear_rate": meta.shear_rate}
     cost = {"wall_s": time.time() - t0, "cpu_s": cpu_seconds() - c0,
             "frames": int(coll.n_frames)}
-    doc = make_result(meta.method, scene, obs, err, diag, cost, started=t0)
+    # judged as every result (ordering, homogeneous shear, …: the checks a trajectory allows)
+    doc = finish(make_result(meta.method, scene, obs, err, diag, cost, started=t0))
     if ns.plot:
         diag["plots"] = _plots(coll, Path(ns.plot))
         doc["diagnostics"]["plots"] = diag["plots"]
