@@ -182,3 +182,26 @@ def test_plan_model_file_without_a_model_is_refused(tmp_path, capsys, text, comm
     err = capsys.readouterr().err
     assert rc == 2
     assert len(err.strip().splitlines()) == 1 and "model" in err and "invalid" in err
+
+
+def test_analyze_document_carries_the_checks_verdict(tmp_path, capsys):
+    """``analyze A.h5md --json out.json`` of a barely melted FCC start (Q6 = 0.30 against the
+    random-state bound 0.12 for N = 32): the document said ``status: ok`` with no checks, which
+    the package's own checks reject (ordering_Q6, profile_linearity).  Now it is judged like
+    every result: its status is the checks' verdict, and a warning is named on stderr."""
+    import json
+    from hybridshear import methods
+    from hybridshear.checks import judge
+    h5 = tmp_path / "a.h5md"
+    assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                     "--produce", "4", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "0.02", "--quiet"]) == 0
+    out = tmp_path / "an.json"
+    capsys.readouterr()
+    assert cli.main(["analyze", str(h5), "--quiet", "--json", str(out)]) == 0
+    err = capsys.readouterr().err
+    doc = json.loads(out.read_text())
+    checks, verdict = judge(doc, groups=methods.get(doc["method"]).checks)
+    assert verdict == "warning"  # the state is ordered: the checks must say so …
+    assert doc["status"] == verdict and doc["checks"]  # … and the document with them
+    assert "warning: failed checks" in err

@@ -106,7 +106,7 @@ class Gen:
         self.r = r
         self.setup: list[list[str]] = []
         self.tags: list[str] = []
-        kinds = [("edmd", 24), ("edmd_resume", 10), ("edmd_signal", 8), ("run", 9), ("dsmc", 11),
+        kinds = [("edmd", 24), ("edmd_resume", 10), ("edmd_signal", 6), ("run", 9), ("dsmc", 11),
                  ("dsmc_signal", 3), ("theory", 8), ("lammps", 5), ("analyze", 7), ("table", 5),
                  ("plan", 5), ("sweep", 3), ("misc", 2)]
         kind = r.choices([k for k, _ in kinds], [w for _, w in kinds])[0]
@@ -669,7 +669,7 @@ def build_fixtures(fx: Path, warm_only: bool = False, light: bool = False) -> No
              "--produce", "3", "--n-blocks", "2", "--h5md", "other.h5md", "--frame-every", "1",
              "--quiet"],
             ["edmd", "--phi", "0.3", "--e-n", "0.9", "--shear-rate", "0", "--n-particles", "32",
-             "--equilibrate", "0", "--produce", "3", "--n-blocks", "2", "--quiet"],
+             "--equilibrate", "0", "--produce", "4", "--n-blocks", "2", "--quiet"],
             ["dsmc", "--phi", "0.1", "--e-n", "0.9", "--n-particles", "200", "--equilibrate", "1",
              "--produce", "5", "--n-blocks", "4", "--json", "dsmc.json", "--quiet"],
             ["dsmc", "--phi", "0.1", "--e-n", "0.9", "--n-particles", "200", "--drive", "none",
@@ -838,6 +838,10 @@ def _preexec(umask: int, user: str):
 
 def _kill_group(pgid: int) -> int:
     """SIGKILL what is left of a case's process group; the number of processes it held."""
+    try:
+        os.killpg(pgid, 0)
+    except (ProcessLookupError, PermissionError):
+        return 0  # the group is gone (the usual case): no /proc walk
     n = 0
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
@@ -1119,10 +1123,17 @@ def _latency(steps: list[dict[str, Any]]) -> dict[str, float] | None:
 
 
 def warm_check() -> None:
-    """The package must import cleanly in the parent (the children inherit it)."""
+    """The package must import cleanly in the parent (the children inherit it), with the modules
+    the commands import lazily (scipy.stats for the checks' t quantiles, MDAnalysis, h5py):
+    under load a child importing scipy.stats alone took tens of seconds."""
     import hybridshear.cli  # noqa: F401
     from hybridshear.cli import build_parser
     build_parser()
+    import h5py  # noqa: F401
+    import MDAnalysis  # noqa: F401
+    import scipy.optimize  # noqa: F401
+    import scipy.stats  # noqa: F401
+    from hybridshear import checks, methods  # noqa: F401
 
 
 def main(argv: list[str] | None = None) -> int:
