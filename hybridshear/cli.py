@@ -12,7 +12,7 @@ import importlib
 import os
 import sys
 
-from hybridshear.errors import InputError, SceneError
+from hybridshear.errors import InputError, LammpsUnavailable, SceneError
 
 #: modules that register subcommands; a module not yet present is skipped
 COMMAND_MODULES = (
@@ -171,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # a file that cannot be read or written (full disk, bad folder)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"hybridshear {ns.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except LammpsUnavailable as exc:  # e.g. run --method lammps without the lammps wheel's lmp
+        print(f"hybridshear {ns.command}: error: {exc}", file=sys.stderr)
         return 1
     except MemoryError:
         print(f"hybridshear {ns.command}: error: out of memory (reduce n_particles)",

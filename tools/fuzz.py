@@ -793,6 +793,8 @@ def _child(argv: list[str], case_dir: Path, umask: int, user: str, out: Path, er
         entered = False
         try:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+            for _ in range(200):  # a pending signal's handler runs here, at a loop check
+                pass
             entered = True  # a signal before this line came before the command started
             rc = main(argv)
         except SystemExit as exc:

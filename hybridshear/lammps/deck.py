@@ -128,7 +128,8 @@ def write_deck(run: "LammpsRun", directory: str | Path) -> dict[str, Any]:
               "srun " + serial + "\n")
     try:
         (d / "run.sh").write_text(run_sh)
-        (d / "run.sh").chmod(0o755)
+        from hybridshear.io.atomic import _umask
+        (d / "run.sh").chmod(0o777 & ~_umask())  # executable, as the umask allows
         (d / "job.sbatch").write_text(sbatch)
         (d / DECK_FILE).write_text(json.dumps(spec, indent=1) + "\n")
     except OSError as exc:
