@@ -7,10 +7,12 @@ exit code).  This file only collects them and turns input errors into one line a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import importlib
 import os
 import sys
+from typing import Iterator
 
 from hybridshear.errors import InputError, LammpsUnavailable, SceneError
 
@@ -119,15 +121,24 @@ class Terminated(KeyboardInterrupt):
         self.signum = int(signum)
 
 
-def _sigterm_interrupts() -> None:
-    """SIGTERM raises :class:`Terminated` (unless someone set another handler, or ignores it)."""
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """While a command runs, SIGTERM raises :class:`Terminated` (unless someone set another
+    handler, or ignores it); the previous handler is back afterwards (``main`` called in-process)."""
     import signal
     import threading
-    if threading.current_thread() is threading.main_thread() and \
-            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-        def handler(signum, frame):
-            raise Terminated(signum)
-        signal.signal(signal.SIGTERM, handler)
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(signum)
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _json_to_stdout(ns: argparse.Namespace) -> bool:
@@ -147,14 +158,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     from hybridshear.io import atomic
-    _sigterm_interrupts()
     real_stdout = sys.stdout
     if _json_to_stdout(ns):
         # ``--json -``: the document is the only thing on stdout; the summary goes to stderr
         atomic.stdout, sys.stdout = real_stdout, sys.stderr
     try:
         try:
-            rc = int(ns.func(ns) or 0)
+            with _sigterm_interrupts():
+                rc = int(ns.func(ns) or 0)
             real_stdout.flush()
             return rc
         finally:

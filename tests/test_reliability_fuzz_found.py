@@ -205,3 +205,35 @@ def test_analyze_document_carries_the_checks_verdict(tmp_path, capsys):
     assert verdict == "warning"  # the state is ordered: the checks must say so …
     assert doc["status"] == verdict and doc["checks"]  # … and the document with them
     assert "warning: failed checks" in err
+
+
+def test_sigterm_handler_is_restored_after_main(capsys):
+    """``main`` called in-process (a test, a notebook, the fuzz harness's warm-up) left its SIGTERM
+    handler installed: the caller's SIGTERM raised an interrupt ever after (the harness could
+    not be stopped by ``kill``).  It is the caller's again when ``main`` returns."""
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(["theory", "eta"]) == 0
+    capsys.readouterr()
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_dsmc_tiny_time_step_still_answers_ctrl_c():
+    """``dsmc --dt 1e-9`` then Ctrl-C: the kernel ran half a collision per particle (5e8 steps)
+    in one call, so SIGINT waited for ever (killed at 60 s by the campaign); a call is now capped
+    so that the run returns to Python about once a second."""
+    script = textwrap.dedent("""
+        import os, signal, sys, threading, time
+        from hybridshear import cli
+        cli.build_parser()
+        threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        t0 = time.monotonic()
+        rc = cli.main(["dsmc", "--phi", "0.1", "--e-n", "0.7", "--n-particles", "333",
+                       "--drive", "none", "--equilibrate", "0", "--produce", "0.5", "--dt",
+                       "1e-9", "--quiet"])
+        print(rc, time.monotonic() - t0)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       env=_env(), timeout=300)
+    rc, took = p.stdout.split()
+    assert int(rc) == 130 and "interrupted" in p.stderr
+    assert float(took) < 3.0 + 30.0  # the signal acted within seconds, not never

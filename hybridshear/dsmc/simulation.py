@@ -90,7 +90,9 @@ class DSMCReplica:
         self._prm = np.array([self.n, self.chi, self.alpha, s.dt, K.DRIVE_CODES[s.drive], c,
                               fmax, 1.0])
         self._acc = np.zeros(K.ACC_SIZE)
-        self.chunk_steps = max(1, int(round(0.5 / s.dt)))
+        # half a collision per particle per chunk, but at most ~5e7 particle-steps per kernel
+        # call, so that a tiny dt still returns to Python (Ctrl-C, SIGTERM) about once a second
+        self.chunk_steps = max(1, min(int(round(0.5 / s.dt)), max(1000, int(5e7 / self.n))))
         self._rows: list[np.ndarray] = []
         self._collisions = 0.0          # per particle
         self._n_coll_total = 0
