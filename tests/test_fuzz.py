@@ -42,7 +42,9 @@ def _assert_clean(rep: dict, cases: int) -> None:
 
 
 def test_small_campaign(tmp_path):
-    rep = _campaign(tmp_path, seed=11, cases=30, timeout=600)
+    # forked cases only: a fresh interpreter's start-up alone can pass the wall limit on a loaded
+    # machine (the slow campaign runs a share as genuine subprocesses)
+    rep = _campaign(tmp_path, seed=11, cases=30, timeout=600, extra=("--subprocess-share", "0"))
     _assert_clean(rep, 30)
 
 

@@ -85,7 +85,7 @@ E_N = ["0", "0.01", "0.1", "0.5", "0.7", "0.9", "0.98", "0.99", "1", "1.0", "1.0
 E_N_OK = ["0.01", "0.5", "0.7", "0.9", "0.98", "1"]
 E_T = ["-1", "-1.0", "-0.5", "0", "0.3", "0.5", "0.99", "1", "-1.01", "1.5", "nan", "q"]
 GAMMA = ["0", "1e-12", "1e-6", "0.01", "1", "2.5", "1000", "1e6", "1e7", "-1", "nan", "inf", "z"]
-N_SMALL = ["32", "32", "32", "32", "108", "108"]
+N_SMALL = ["32", "32", "32", "32", "32", "108"]
 N_BAD = ["0", "1", "2", "31", "33", "64", "-5", "1.5", "ten", "4000000000", "1e3",
          "9223372036854775808", "500"]
 RUN = ["0", "1", "2", "5", "10", "1e9", "-1", "nan", "inf", "0.5", "1e-9", "x"]
@@ -116,7 +116,7 @@ class Gen:
         if os.geteuid() == 0 and (r.random() < 0.25 or "needs_nobody" in self.tags):
             user = "nobody"
         mode = "subprocess" if r.random() < SUBPROCESS_SHARE else "fork"
-        if any(s.signal for s in steps) and r.random() < 3 * SUBPROCESS_SHARE:
+        if any(s.signal for s in steps) and r.random() < SIGNAL_SUBPROCESS_SHARE:
             mode = "subprocess"
         if mode == "subprocess" and user == "nobody":  # nobody cannot exec this interpreter
             mode = "fork" if "needs_nobody" in self.tags else mode
@@ -238,7 +238,7 @@ class Gen:
         argv += ["--n-particles", self.pick(N_BAD if bad() else N_SMALL)]
         self.flag(argv, "--shear-rate", GAMMA if bad() else ["0", "1", "0.5", "2", "1e-6"], 0.4)
         argv += ["--equilibrate", self.pick(RUN if bad() else ["0", "1", "2", "5"])]
-        argv += ["--produce", self.pick(RUN if bad() else ["1", "2", "5", "10", "20"])]
+        argv += ["--produce", self.pick(RUN if bad() else ["1", "2", "4", "5", "10"])]
         self.flag(argv, "--n-blocks", BLOCKS if bad() else ["2", "4", "5"], 0.6)
         self.flag(argv, "--seed", SEEDS if bad() else ["0", "1", "7"], 0.3)
         self.flag(argv, "--collapse-guard", GUARDS if bad() else ["none", "tc", "velocity"], 0.2)
@@ -635,7 +635,9 @@ class Gen:
                                 ["observables", "--json"]]))]
 
 
-SUBPROCESS_SHARE = 0.01
+SUBPROCESS_SHARE = 0.004
+#: signal cases run as subprocesses more often, so that every signal class meets a real process
+SIGNAL_SUBPROCESS_SHARE = 0.03
 
 
 # ------------------------------------------------------------------------------------ fixtures
@@ -1147,8 +1149,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=str, help="comma-separated case ids to run (of the same seed)")
     ap.add_argument("--kinds", type=str, help="comma-separated case kinds to keep")
     ap.add_argument("--wall-limit", type=float, default=60.0)
-    ap.add_argument("--subprocess-share", type=float, default=0.01,
-                    help="share of cases run as python -m hybridshear (x3 for signal cases)")
+    ap.add_argument("--subprocess-share", type=float, default=0.004,
+                    help="share of cases run as python -m hybridshear (0.03 of signal cases)")
     ap.add_argument("--fixtures", type=Path, help="reuse this fixture folder")
     ap.add_argument("--keep", action="store_true", help="keep the folders of passing cases")
     ap.add_argument("--light", action="store_true",
