@@ -225,7 +225,7 @@ def test_dsmc_tiny_time_step_still_answers_ctrl_c():
         import os, signal, sys, threading, time
         from hybridshear import cli
         cli.build_parser()
-        threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        threading.Timer(8.0, os.kill, (os.getpid(), signal.SIGINT)).start()
         t0 = time.monotonic()
         rc = cli.main(["dsmc", "--phi", "0.1", "--e-n", "0.7", "--n-particles", "333",
                        "--drive", "none", "--equilibrate", "0", "--produce", "0.5", "--dt",
@@ -236,4 +236,17 @@ def test_dsmc_tiny_time_step_still_answers_ctrl_c():
                        env=_env(), timeout=300)
     rc, took = p.stdout.split()
     assert int(rc) == 130 and "interrupted" in p.stderr
-    assert float(took) < 3.0 + 30.0  # the signal acted within seconds, not never
+    assert float(took) < 8.0 + 30.0  # the signal acted within seconds, not never
+
+
+def test_dsmc_kernel_call_is_bounded():
+    """The same case by construction: a kernel call of the replica does at most ~5e7
+    particle-steps whatever dt (0.5/dt steps of 333 particles at dt = 1e-9 was 1.7e11)."""
+    from hybridshear.dsmc.scene import DSMCScene
+    from hybridshear.dsmc.simulation import DSMCReplica
+    for dt, n in ((1e-9, 333), (1e-6, 100000), (0.1, 2)):
+        s = DSMCScene(phi=0.1, e_n=0.7, n_particles=n, drive="none", equilibrate=0,
+                      produce=0.5, dt=dt)
+        r = DSMCReplica(s, 0)
+        assert r.chunk_steps * n <= 1e8
+        assert r.chunk_steps >= 1

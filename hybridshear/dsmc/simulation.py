@@ -92,7 +92,7 @@ class DSMCReplica:
         self._acc = np.zeros(K.ACC_SIZE)
         # half a collision per particle per chunk, but at most ~5e7 particle-steps per kernel
         # call, so that a tiny dt still returns to Python (Ctrl-C, SIGTERM) about once a second
-        self.chunk_steps = max(1, min(int(round(0.5 / s.dt)), max(1000, int(5e7 / self.n))))
+        self.chunk_steps = max(1, min(int(round(0.5 / s.dt)), max(1000, int(5e7 / s.n_particles))))
         self._rows: list[np.ndarray] = []
         self._collisions = 0.0          # per particle
         self._n_coll_total = 0
