@@ -150,6 +150,12 @@ class Production(Updater):
             sim.request_stop(self)
 
 
+#: H5MD frames per collision per particle beyond which --frame-every is refused as far too small
+#: (a frame interval of 1e-9 strain wrote frames for ever, a collision per particle spanning
+#: ~1e8 of them)
+MAX_FRAMES_PER_COLLISION = 100.0
+
+
 class H5MDFrames(Writer):
     """H5MD frames every ``strain`` strain units (time units at γ̇ = 0).
 
@@ -200,6 +206,12 @@ class H5MDFrames(Writer):
                            images=snap["image"], le_offset=snap["le_offset"],
                            nonaffine=snap["nonaffine"])
         sim.frames_written += 1
+        cpp = 2.0 * sim.collisions / sim.scene.n_particles
+        if sim.frames_written > MAX_FRAMES_PER_COLLISION * (1.0 + cpp):
+            raise SceneError(f"frame_every={self.strain:g} is invalid: {sim.frames_written} "
+                             f"frames in {cpp:.3g} collisions per particle; allowed an interval "
+                             f"giving at most {MAX_FRAMES_PER_COLLISION:g} frames per collision "
+                             "per particle")
 
     def finish(self, sim: "Simulation", completed: bool) -> None:
         if self.writer is not None:
