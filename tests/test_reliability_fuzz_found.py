@@ -250,3 +250,35 @@ def test_dsmc_kernel_call_is_bounded():
         r = DSMCReplica(s, 0)
         assert r.chunk_steps * n <= 1e8
         assert r.chunk_steps >= 1
+
+
+def test_frame_interval_far_below_a_collision_is_refused(tmp_path, capsys):
+    """``edmd … --h5md out.h5md --frame-every 1e-9``: frames every 1e-9 strain, ~1e8 per
+    collision per particle — the run wrote frames until the campaign killed it at 60 s.  Now it
+    stops at once with one line naming frame_every, exit 2."""
+    rc = cli.main(["edmd", "--phi", "0.4", "--e-n", "0.7", "--n-particles", "32", "--equilibrate",
+                   "0", "--produce", "5", "--n-blocks", "2", "--quiet", "--h5md",
+                   str(tmp_path / "out.h5md"), "--frame-every", "1e-9"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "frame_every=1e-09 is invalid" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sweep_without_dask_is_one_line(tmp_path, monkeypatch, capsys):
+    """``sweep --store S …`` where ``distributed`` cannot be imported (the optional [dask] extra
+    missing; in the campaign, a user who cannot read the site-packages): ModuleNotFoundError
+    traceback; now one line naming the extra."""
+    import builtins
+    real = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+    cli.build_parser()
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    rc = cli.main(["sweep", "--store", str(tmp_path / "s"), "--phi", "0.3", "--e-n", "0.9",
+                   "--n-particles", "32", "--equilibrate", "0", "--produce", "2", "--n-blocks",
+                   "2", "--workers", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "hybridshear[dask]" in err and "Traceback" not in err

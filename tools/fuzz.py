@@ -1138,6 +1138,8 @@ def warm_check() -> None:
     import scipy.optimize  # noqa: F401
     import scipy.stats  # noqa: F401
     from hybridshear import checks, methods  # noqa: F401
+    with contextlib.suppress(ImportError):  # an unprivileged child cannot read /root's packages
+        import distributed  # noqa: F401
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -418,8 +418,13 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
     progress : bool, optional
         tqdm bar on stderr (points done / failed / remaining); default when stderr is a terminal.
     """
-    from distributed import Client
-    from distributed.utils import TimeoutError as DaskTimeoutError
+    try:
+        from distributed import Client
+        from distributed.utils import TimeoutError as DaskTimeoutError
+    except ImportError as exc:  # the [dask] extra is optional
+        from hybridshear.errors import InputError
+        raise InputError(f"sweep needs Dask ({exc.name or exc} cannot be imported); allowed "
+                         "after pip install 'hybridshear[dask]'") from None
     store = Store(store)
     t0 = time.perf_counter()
     todo: dict[str, Scene] = {}
