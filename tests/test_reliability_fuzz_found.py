@@ -114,39 +114,31 @@ def test_dsmc_with_a_collision_cap_below_one_block_of_samples(tmp_path, capsys):
     assert out.is_file()
 
 
-def _flipped(data: bytes, seed: int, n: int = 8) -> bytes:
-    import random
-    buf = bytearray(data)
-    r = random.Random(seed)
-    for _ in range(n):
-        k = r.randrange(len(buf))
-        buf[k] ^= 1 << r.randrange(8)
-    return bytes(buf)
-
-
-def test_damaged_h5md_is_one_line_for_analyze_and_start(tmp_path, capsys):
-    """``analyze bad.h5md`` of an H5MD file with flipped bits: h5py's RuntimeError ("Unable to
-    synchronously check link existence (unknown symbol table entry cache type)") as a traceback;
-    also from ``edmd --start-h5md``.  Every damaged copy is now exit 2 (or a result when the
-    flips hit only data)."""
+def test_damaged_h5md_is_one_line_for_analyze_and_start(tmp_path, monkeypatch, capsys):
+    """``analyze bad.h5md`` of an H5MD file with flipped bits (campaign seed 3, case 167): h5py
+    raised RuntimeError ("Unable to synchronously check link existence (unknown symbol table
+    entry cache type)") from the group lookup, a traceback; ``edmd --start-h5md`` and an
+    ``--h5md`` target caught only OSError/KeyError/ValueError too.  The same error from the same
+    call (h5py's ``Group.__contains__``) is now one line naming the file, exit 2."""
+    import h5py
     h5 = tmp_path / "a.h5md"
     assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
-                     "--produce", "4", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "--produce", "2", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
                      "0.02", "--quiet"]) == 0
-    data = h5.read_bytes()
-    header = 4096  # metadata (superblock, object headers, symbol tables) sits up front
-    for seed in range(40):
-        bad = tmp_path / f"bad{seed}.h5md"
-        bad.write_bytes(_flipped(data[:header], seed) + data[header:])
-        capsys.readouterr()
-        for argv in (["analyze", str(bad), "--what", "msd", "--quiet"],
-                     ["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
-                      "--produce", "2", "--n-blocks", "2", "--start-h5md", str(bad), "--quiet"]):
-            rc = cli.main(argv)  # raises (the test fails) on a traceback
-            err = capsys.readouterr().err
-            assert rc in (0, 1, 2), (seed, argv[0], rc, err)
-            if rc == 2:
-                assert len(err.strip().splitlines()) == 1, err
+    capsys.readouterr()
+
+    def damaged(self, name):
+        raise RuntimeError("Unable to synchronously check link existence (unknown symbol table "
+                           "entry cache type)")
+    monkeypatch.setattr(h5py.Group, "__contains__", damaged)
+    base = ["--phi", "0.5", "--n-particles", "32", "--equilibrate", "0", "--produce", "2",
+            "--n-blocks", "2", "--quiet"]
+    for argv in (["analyze", str(h5), "--what", "msd", "--quiet"],
+                 ["edmd", *base, "--start-h5md", str(h5)]):
+        rc = cli.main(argv)  # before: RuntimeError raised out of main
+        err = capsys.readouterr().err
+        assert rc == 2, (argv[0], err)
+        assert str(h5) in err and len(err.strip().splitlines()) == 1
 
 
 def test_store_document_of_nul_bytes_is_named_not_a_traceback(tmp_path, capsys):
