@@ -186,7 +186,7 @@ def test_analyze_document_carries_the_checks_verdict(tmp_path, capsys):
     from hybridshear.checks import judge
     h5 = tmp_path / "a.h5md"
     assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
-                     "--produce", "4", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "--produce", "40", "--n-blocks", "4", "--h5md", str(h5), "--frame-every",
                      "0.02", "--quiet"]) == 0
     out = tmp_path / "an.json"
     capsys.readouterr()
@@ -274,3 +274,20 @@ def test_sweep_without_dask_is_one_line(tmp_path, monkeypatch, capsys):
                    "2", "--workers", "1", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "hybridshear[dask]" in err and "Traceback" not in err
+
+
+def test_checkpoint_with_a_damaged_zip_header_is_refused(tmp_path, monkeypatch):
+    """``edmd --resume bad.ck`` of a bit-flipped checkpoint (campaign seed 2026, case 2603):
+    zipfile raised NotImplementedError("zip file version 17.3"), a traceback; now the
+    checkpoint is named as corrupt."""
+    import numpy as np
+    from hybridshear.errors import CheckpointError
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    ck = tmp_path / "c.ck"
+    save_checkpoint(ck, "edmd", {"scene": {}}, {"x": np.zeros(3)})
+
+    def damaged(*args, **kwargs):
+        raise NotImplementedError("zip file version 17.3")
+    monkeypatch.setattr(np, "load", damaged)
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(ck, "edmd")

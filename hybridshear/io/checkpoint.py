@@ -48,7 +48,8 @@ def load_checkpoint(path: str | Path, method: str) -> tuple[dict[str, Any], dict
     except CheckpointError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError,
-            UnicodeDecodeError, KeyError) as exc:
+            UnicodeDecodeError, KeyError, NotImplementedError) as exc:  # zipfile: "zip file
+        # version 17.3" from a flipped bit in the archive's header
         raise CheckpointError(f"checkpoint {path}: corrupt or truncated ({type(exc).__name__})"
                               ) from None
     if header.get("format") != FORMAT:
