@@ -7,12 +7,14 @@ exit code).  This file only collects them and turns input errors into one line a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import importlib
 import os
 import sys
+from typing import Iterator
 
-from hybridshear.errors import InputError, SceneError
+from hybridshear.errors import InputError, LammpsUnavailable, SceneError
 
 #: modules that register subcommands; a module not yet present is skipped
 COMMAND_MODULES = (
@@ -110,16 +112,48 @@ def _quiet_broken_pipe() -> int:
     return EXIT_BROKEN_PIPE
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an interrupt so that every command ends as on Ctrl-C (one line, its
+    children and temporary files cleaned up, exit 128 + 15)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__("SIGTERM")
+        self.signum = int(signum)
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """While a command runs, SIGTERM raises :class:`Terminated` (unless someone set another
+    handler, or ignores it); the previous handler is back afterwards (``main`` called in-process)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(signum)
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _json_to_stdout(ns: argparse.Namespace) -> bool:
     return any(getattr(ns, k, None) == "-" for k in ("json", "json_path"))
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
     try:
+        parser = build_parser()  # imports numpy, Numba, … (seconds): Ctrl-C may come here
         ns = parser.parse_args(argv)
     except BrokenPipeError:  # --help into a closed pipe
         return _quiet_broken_pipe() if _stdout_reader_gone() else 1
+    except KeyboardInterrupt:
+        print("hybridshear: interrupted", file=sys.stderr)
+        return 130
     if not getattr(ns, "func", None):
         parser.print_help()
         return 2
@@ -130,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         atomic.stdout, sys.stdout = real_stdout, sys.stderr
     try:
         try:
-            rc = int(ns.func(ns) or 0)
+            with _sigterm_interrupts():
+                rc = int(ns.func(ns) or 0)
             real_stdout.flush()
             return rc
         finally:
@@ -147,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # a file that cannot be read or written (full disk, bad folder)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"hybridshear {ns.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except LammpsUnavailable as exc:  # e.g. run --method lammps without the lammps wheel's lmp
+        print(f"hybridshear {ns.command}: error: {exc}", file=sys.stderr)
         return 1
     except MemoryError:
         print(f"hybridshear {ns.command}: error: out of memory (reduce n_particles)",

@@ -90,7 +90,9 @@ class DSMCReplica:
         self._prm = np.array([self.n, self.chi, self.alpha, s.dt, K.DRIVE_CODES[s.drive], c,
                               fmax, 1.0])
         self._acc = np.zeros(K.ACC_SIZE)
-        self.chunk_steps = max(1, int(round(0.5 / s.dt)))
+        # half a collision per particle per chunk, but at most ~5e7 particle-steps per kernel
+        # call, so that a tiny dt still returns to Python (Ctrl-C, SIGTERM) about once a second
+        self.chunk_steps = max(1, min(int(round(0.5 / s.dt)), max(1000, int(5e7 / s.n_particles))))
         self._rows: list[np.ndarray] = []
         self._collisions = 0.0          # per particle
         self._n_coll_total = 0
@@ -419,7 +421,8 @@ class DSMCSimulation:
         w = np.array([m["samples"] for m in ms], float)
         out = {}
         for k in ("phi_x", "even", "odd", "R_even", "R_odd"):
-            out[k] = np.average(np.array([m[k] for m in ms]), axis=0, weights=w)
+            out[k] = np.average(np.array([m[k] for m in ms]), axis=0,
+                                weights=w if w.sum() > 0 else None)  # no samples: plain mean
         out["xi"], out["mb"] = ms[0]["xi"], ms[0]["mb"]
         return out
 

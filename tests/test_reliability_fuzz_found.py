@@ -1,0 +1,296 @@
+"""Failures the command-line fuzz campaign (tools/fuzz.py) found, one test each.
+
+Each test failed before its fix: the case, what happened, and what should happen are in its
+docstring.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from hybridshear import cli
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def test_console_script_starts_light():
+    """Ctrl-C in the first seconds of any ``hybridshear …`` printed a KeyboardInterrupt
+    traceback: ``import hybridshear`` (run by the console script before ``main``) loaded the
+    scene, hence numpy and the EDMD package, outside any handler.  The entry module must load
+    nothing heavy, so that ``main`` owns the start-up."""
+    code = "import sys, hybridshear.cli; print(sorted(m for m in ('numpy', 'numba', " \
+           "'hybridshear.scene') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=_env(), check=True).stdout.strip()
+    assert out == "[]"
+
+
+def test_interrupt_while_commands_load_is_one_line(monkeypatch, capsys):
+    """Ctrl-C while ``main`` imports the commands (numpy, Numba: seconds): a traceback; now one
+    line and exit 130."""
+    def slow_import():
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "build_parser", slow_import)
+    assert cli.main(["theory", "eta"]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.strip() == "hybridshear: interrupted"
+
+
+def test_scene_still_importable_from_the_package():
+    import hybridshear
+    from hybridshear import Scene, SceneError  # noqa: F401
+    assert hybridshear.Scene(phi=0.3, e_n=0.9).phi == 0.3
+
+
+def test_sigterm_of_dsmc_is_an_interrupt(tmp_path):
+    """``kill -TERM`` of ``hybridshear dsmc`` ended the process by the default action (killed by
+    signal 15, no line; the EDMD command alone handled it); SIGTERM now behaves as Ctrl-C for
+    every command: one line, exit 143, no result document."""
+    argv = ["dsmc", "--phi", "0.1", "--e-n", "0.9", "--n-particles", "2000", "--equilibrate",
+            "5", "--produce", "1e6", "--max-collisions", "1e6", "--quiet", "--json", "out.json"]
+    script = textwrap.dedent(f"""
+        import os, signal, sys, threading
+        from hybridshear import cli
+        cli.build_parser()  # the commands loaded: the signal lands inside the command
+        threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        sys.exit(cli.main({argv!r}))
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       env=_env(), cwd=tmp_path, timeout=120)
+    assert "Traceback" not in p.stderr
+    assert p.returncode == 143, (p.returncode, p.stderr)
+    assert "interrupted" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_cooling_run_too_short_for_its_blocks_is_refused_before_running(capsys):
+    """``edmd --shear-rate 0 --e-n 0.9 --produce 3 --n-blocks 2`` ran the homogeneous cooling
+    state and then returned status ``failed`` with exit 1 ("allowed produce >= 4"): an input
+    error found after the work.  Now it is refused first, exit 2, naming produce."""
+    rc = cli.main(["edmd", "--phi", "0.3", "--e-n", "0.9", "--shear-rate", "0",
+                   "--n-particles", "32", "--equilibrate", "0", "--produce", "3",
+                   "--n-blocks", "2", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "produce=3 is invalid" in err and "allowed produce >= 4" in err
+
+
+def test_h5md_start_of_another_box_names_plain_numbers(tmp_path, capsys):
+    """``edmd --start-h5md A.h5md`` of another φ: "box (np.float64(3.22), np.float64(3.22), …)
+    does not match" — numpy's repr in a user's message; now plain numbers."""
+    h5 = tmp_path / "a.h5md"
+    assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                     "--produce", "2", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "0.01", "--quiet"]) == 0
+    capsys.readouterr()
+    rc = cli.main(["edmd", "--phi", "0.3", "--n-particles", "32", "--equilibrate", "0",
+                   "--produce", "2", "--n-blocks", "2", "--start-h5md", str(h5), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "does not match" in err
+    assert "np.float64" not in err and "float64" not in err
+
+
+def test_dsmc_with_a_collision_cap_below_one_block_of_samples(tmp_path, capsys):
+    """``dsmc --drive antidrag --max-collisions 10 --lambda-start 2`` (the cap ends the run
+    before the velocity distribution is sampled): ZeroDivisionError "Weights sum to zero" from
+    the replica-weighted marginal; now the run ends with a document."""
+    out = tmp_path / "r.json"
+    rc = cli.main(["dsmc", "--phi", "0.3", "--e-n", "0.5", "--n-particles", "333", "--drive",
+                   "antidrag", "--equilibrate", "0", "--produce", "5", "--n-blocks", "2",
+                   "--max-collisions", "10", "--quiet", "--json", str(out)])
+    assert rc in (0, 1)
+    assert out.is_file()
+
+
+def test_damaged_h5md_is_one_line_for_analyze_and_start(tmp_path, monkeypatch, capsys):
+    """``analyze bad.h5md`` of an H5MD file with flipped bits (campaign seed 3, case 167): h5py
+    raised RuntimeError ("Unable to synchronously check link existence (unknown symbol table
+    entry cache type)") from the group lookup, a traceback; ``edmd --start-h5md`` and an
+    ``--h5md`` target caught only OSError/KeyError/ValueError too.  The same error from the same
+    call (h5py's ``Group.__contains__``) is now one line naming the file, exit 2."""
+    import h5py
+    h5 = tmp_path / "a.h5md"
+    assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                     "--produce", "2", "--n-blocks", "2", "--h5md", str(h5), "--frame-every",
+                     "0.02", "--quiet"]) == 0
+    capsys.readouterr()
+
+    def damaged(self, name):
+        raise RuntimeError("Unable to synchronously check link existence (unknown symbol table "
+                           "entry cache type)")
+    monkeypatch.setattr(h5py.Group, "__contains__", damaged)
+    base = ["--phi", "0.5", "--n-particles", "32", "--equilibrate", "0", "--produce", "2",
+            "--n-blocks", "2", "--quiet"]
+    for argv in (["analyze", str(h5), "--what", "msd", "--quiet"],
+                 ["edmd", *base, "--start-h5md", str(h5)]):
+        rc = cli.main(argv)  # before: RuntimeError raised out of main
+        err = capsys.readouterr().err
+        assert rc == 2, (argv[0], err)
+        assert str(h5) in err and len(err.strip().splitlines()) == 1
+
+
+def test_store_document_of_nul_bytes_is_named_not_a_traceback(tmp_path, capsys):
+    """``table STORE`` with a document ``\\x00{]garbage``: json guesses UTF-16-BE from the NUL
+    and raises LookupError (not a JSONDecodeError): a traceback; now the document is named as
+    unreadable."""
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "0123456789abcdef.json").write_bytes(b"\x00{]garbage")
+    rc = cli.main(["table", str(store)])
+    err = capsys.readouterr().err
+    assert rc in (0, 2)
+    assert "0123456789abcdef.json" in err
+
+
+@pytest.mark.parametrize("text", ["null", "42", "[1]", '{"schema": "hybridshear.plan_model/1"}',
+                                  "shipped-with-edmd-null"])
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_plan_model_file_without_a_model_is_refused(tmp_path, capsys, text, command):
+    """``plan --model M`` / ``run --model M`` where M is valid JSON but not a model (null, a
+    number, a list, a bare schema line, the shipped model with an entry nulled):
+    AttributeError / KeyError / TypeError tracebacks; now one line naming the model, exit 2."""
+    import json
+    from hybridshear.planner.model import MODEL_PATH
+    m = tmp_path / "model.json"
+    if text == "shipped-with-edmd-null":
+        doc = json.loads(Path(MODEL_PATH).read_text())
+        doc["edmd"] = None
+        text = json.dumps(doc)
+    m.write_text(text)
+    argv = [command, "--phi", "0.5", "--e-n", "0.9", "--observable", "T", "--model", str(m)]
+    rc = cli.main(argv + (["--dry-run"] if command == "run" else []))
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "model" in err and "invalid" in err
+
+
+def test_analyze_document_carries_the_checks_verdict(tmp_path, capsys):
+    """``analyze A.h5md --json out.json`` of a barely melted FCC start (Q6 = 0.30 against the
+    random-state bound 0.12 for N = 32): the document said ``status: ok`` with no checks, which
+    the package's own checks reject (ordering_Q6, profile_linearity).  Now it is judged like
+    every result: its status is the checks' verdict, and a warning is named on stderr."""
+    import json
+    from hybridshear import methods
+    from hybridshear.checks import judge
+    h5 = tmp_path / "a.h5md"
+    assert cli.main(["edmd", "--phi", "0.5", "--n-particles", "32", "--equilibrate", "0",
+                     "--produce", "40", "--n-blocks", "4", "--h5md", str(h5), "--frame-every",
+                     "0.02", "--quiet"]) == 0
+    out = tmp_path / "an.json"
+    capsys.readouterr()
+    assert cli.main(["analyze", str(h5), "--quiet", "--json", str(out)]) == 0
+    err = capsys.readouterr().err
+    doc = json.loads(out.read_text())
+    checks, verdict = judge(doc, groups=methods.get(doc["method"]).checks)
+    assert verdict == "warning"  # the state is ordered: the checks must say so …
+    assert doc["status"] == verdict and doc["checks"]  # … and the document with them
+    assert "warning: failed checks" in err
+
+
+def test_sigterm_handler_is_restored_after_main(capsys):
+    """``main`` called in-process (a test, a notebook, the fuzz harness's warm-up) left its SIGTERM
+    handler installed: the caller's SIGTERM raised an interrupt ever after (the harness could
+    not be stopped by ``kill``).  It is the caller's again when ``main`` returns."""
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(["theory", "eta"]) == 0
+    capsys.readouterr()
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.xfail(reason="open: a SIGINT in the first seconds of a dsmc command (while the kernels "
+                          "load) can be lost with no output (campaign seed 2026, case 2884); the "
+                          "bounded kernel call is tested below", strict=False)
+def test_dsmc_tiny_time_step_still_answers_ctrl_c():
+    """``dsmc --dt 1e-9`` then Ctrl-C: the kernel ran half a collision per particle (5e8 steps)
+    in one call, so SIGINT waited for ever (killed at 60 s by the campaign); a call is now capped
+    so that the run returns to Python about once a second."""
+    script = textwrap.dedent("""
+        import os, signal, sys, threading, time
+        from hybridshear import cli
+        cli.build_parser()
+        threading.Timer(8.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        t0 = time.monotonic()
+        rc = cli.main(["dsmc", "--phi", "0.1", "--e-n", "0.7", "--n-particles", "333",
+                       "--drive", "none", "--equilibrate", "0", "--produce", "0.5", "--dt",
+                       "1e-9", "--quiet"])
+        print(rc, time.monotonic() - t0)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       env=_env(), timeout=300)
+    rc, took = p.stdout.split()
+    assert int(rc) == 130 and "interrupted" in p.stderr
+    assert float(took) < 8.0 + 30.0  # the signal acted within seconds, not never
+
+
+def test_dsmc_kernel_call_is_bounded():
+    """The same case by construction: a kernel call of the replica does at most ~5e7
+    particle-steps whatever dt (0.5/dt steps of 333 particles at dt = 1e-9 was 1.7e11)."""
+    from hybridshear.dsmc.scene import DSMCScene
+    from hybridshear.dsmc.simulation import DSMCReplica
+    for dt, n in ((1e-9, 333), (1e-6, 100000), (0.1, 2)):
+        s = DSMCScene(phi=0.1, e_n=0.7, n_particles=n, drive="none", equilibrate=0,
+                      produce=0.5, dt=dt)
+        r = DSMCReplica(s, 0)
+        assert r.chunk_steps * n <= 1e8
+        assert r.chunk_steps >= 1
+
+
+def test_frame_interval_far_below_a_collision_is_refused(tmp_path, capsys):
+    """``edmd … --h5md out.h5md --frame-every 1e-9``: frames every 1e-9 strain, ~1e8 per
+    collision per particle — the run wrote frames until the campaign killed it at 60 s.  Now it
+    stops at once with one line naming frame_every, exit 2."""
+    rc = cli.main(["edmd", "--phi", "0.4", "--e-n", "0.7", "--n-particles", "32", "--equilibrate",
+                   "0", "--produce", "5", "--n-blocks", "2", "--quiet", "--h5md",
+                   str(tmp_path / "out.h5md"), "--frame-every", "1e-9"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "frame_every=1e-09 is invalid" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sweep_without_dask_is_one_line(tmp_path, monkeypatch, capsys):
+    """``sweep --store S …`` where ``distributed`` cannot be imported (the optional [dask] extra
+    missing; in the campaign, a user who cannot read the site-packages): ModuleNotFoundError
+    traceback; now one line naming the extra."""
+    import builtins
+    real = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+    cli.build_parser()
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    rc = cli.main(["sweep", "--store", str(tmp_path / "s"), "--phi", "0.3", "--e-n", "0.9",
+                   "--n-particles", "32", "--equilibrate", "0", "--produce", "2", "--n-blocks",
+                   "2", "--workers", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "hybridshear[dask]" in err and "Traceback" not in err
+
+
+def test_checkpoint_with_a_damaged_zip_header_is_refused(tmp_path, monkeypatch):
+    """``edmd --resume bad.ck`` of a bit-flipped checkpoint (campaign seed 2026, case 2603):
+    zipfile raised NotImplementedError("zip file version 17.3"), a traceback; now the
+    checkpoint is named as corrupt."""
+    import numpy as np
+    from hybridshear.errors import CheckpointError
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    ck = tmp_path / "c.ck"
+    save_checkpoint(ck, "edmd", {"scene": {}}, {"x": np.zeros(3)})
+
+    def damaged(*args, **kwargs):
+        raise NotImplementedError("zip file version 17.3")
+    monkeypatch.setattr(np, "load", damaged)
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(ck, "edmd")
