@@ -117,7 +117,9 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                     "particles; tools/q6_null.py): A = 0.042 the largest shear-induced "
                     "anisotropy (even-m part, N-independent), K = 2.8 the pooled noise constant "
                     "E[η²]·N·S of the symmetry-forbidden odd-m part (upper 95 % limit), S the "
-                    "production strain, α = 1e-3 (0.059 for N = 500, S = 20)"),
+                    "production strain, plus 1/(13 N_b) for N_b production collisions (the "
+                    "independent-bond floor, which dilute runs with few collisions reach), "
+                    "α = 1e-3 (0.059 for N = 500, S = 20)"),
     "ordering_q6": ("q6²/σ² ≤ χ'²₂(1−α; (A_q/σ)²), σ² = K_q/(2 N max(S, 1.5))",
                     "measured as ordering_Q6: A_q = 0.023 the largest shear-allowed (real) part "
                     "of the certified disordered runs, K_q = 3.4 the pooled noise constant of "
@@ -334,14 +336,17 @@ def energy_balance(doc: Mapping) -> Check:
                  f"−P_xy γ̇ − D = {eb:.4g} ± {e:.2g} ({z:+.1f} σ, bound ±{k:.2f} σ)")
 
 
-def random_level(n_particles: int, order: str, strain: float | None = None) -> float:
+def random_level(n_particles: int, order: str, strain: float | None = None,
+                 bonds: float | None = None) -> float:
     """Bound on Q6 (``order="Q6"``) or q6 (``"q6"``) of a disordered sheared run of N particles.
 
     Q6: the collision average of a disordered sheared fluid is Q6² = A² + η² (see
     :data:`Q6_ANISOTROPY`): a shear-induced anisotropy A ≤ :data:`Q6_ANISOTROPY` and sampling
     noise e spread over the 13 components, each of variance σ² = K/(13 N S) with
     K = :data:`Q6_NOISE_K` and S the production strain (at least :data:`Q6_MIN_STRAIN`;
-    :data:`Q6_MIN_STRAIN` when not given).  Q6²/σ² = |a + e|²/σ² is then noncentral χ² with 13
+    :data:`Q6_MIN_STRAIN` when not given), plus 1/(13 N_b) for an average over ``bonds`` = N_b
+    collisions: the variance of N_b independent isotropic bonds, the floor that a run with few
+    collisions per unit strain (a dilute gas) reaches.  Q6²/σ² = |a + e|²/σ² is then noncentral χ² with 13
     degrees of freedom and noncentrality (A/σ)²; the bound is its 1 − α quantile (≈ A + 3.1 σ when
     A ≫ σ, the χ²₁₃ quantile √(χ²₁₃(1−α)) σ when A ≪ σ).
 
@@ -353,7 +358,10 @@ def random_level(n_particles: int, order: str, strain: float | None = None) -> f
     dof, aniso, k = ((13, Q6_ANISOTROPY, Q6_NOISE_K) if order == "Q6" else
                      (2, q6_ANISOTROPY, q6_NOISE_K))
     s = max(strain if strain is not None and math.isfinite(strain) else 0.0, Q6_MIN_STRAIN)
-    sigma = math.sqrt(k / (dof * n_particles * s))
+    var = k / (dof * n_particles * s)
+    if bonds is not None and math.isfinite(bonds) and bonds > 0:
+        var += 1.0 / (dof * bonds)
+    sigma = math.sqrt(var)
     lam = (aniso / sigma) ** 2
     if lam > 1e6:   # A ≫ σ: Q6 ≈ A + the noise along A (ncx2.ppf loses precision there)
         from scipy.stats import norm
@@ -372,6 +380,14 @@ def production_strain(doc: Mapping) -> float | None:
     return produce / rate * (g if g and g > 0 else 1.0)
 
 
+def production_collisions(doc: Mapping) -> float | None:
+    """Pair collisions of the production run, produce × N / 2 (the bonds Q6 is averaged over);
+    None when unknown."""
+    sc = doc.get("scene")
+    produce, n = _num(sc, "produce"), _num(sc, "n_particles")
+    return produce * n / 2.0 if produce and n else None
+
+
 def ordering(doc: Mapping) -> list[Check]:
     """Q6 and q6 at the level of a disordered sheared state of the run's N (and, for Q6, its
     production strain): :func:`random_level`."""
@@ -384,7 +400,7 @@ def ordering(doc: Mapping) -> list[Check]:
         if v is None or n is None or not math.isfinite(v):
             out.append(skipped(f"ordering_{key}", f"no {key} in the document"))
             continue
-        lim = random_level(int(n), key, strain)
+        lim = random_level(int(n), key, strain, production_collisions(doc))
         at = f"N = {int(n)}" + (f", production strain {strain:.3g}" if strain is not None else "")
         out.append(check(f"ordering_{key}", v, lim, v <= lim,
                          f"{key} = {v:.4g}, random-state bound {lim:.4g} for {at}"

@@ -39,7 +39,10 @@ def _run_unsteady(**scene) -> dict:
 def runs(tmp_path_factory):
     r = lambda name, *f: _run(tmp_path_factory, name, *f)  # noqa: E731
     return {
-        "good": r("good", "--phi", "0.5", "--e-n", "0.9", "--equilibrate", "500", "--produce", "500"),
+        # blocks of 100 collisions per particle: at N = 108, φ = 0.5 the T fluctuations outlive
+        # blocks of 25 (lag-1 z of the block means 2.2 on average over 12 seeds at --produce 500)
+        "good": r("good", "--phi", "0.5", "--e-n", "0.9", "--equilibrate", "500", "--produce",
+                  "2000"),
         # e_n = 1 under shear: no steady state (T heats without bound)
         "elastic": _run_unsteady(phi=0.5, e_n=1.0, equilibrate=500, produce=2000),
         # φ = 0.63, e_n = 0.98 smooth: crystallises
@@ -389,3 +392,27 @@ def test_analysis_checks_without_the_data_are_skipped_with_a_reason():
     assert status == "ok"
     assert all(c["why"] for c in checks)
     assert [c["name"] for c in checks if c["passed"] is not None] == ["analysis_frames"]
+
+
+def test_random_level_has_the_independent_bond_floor():
+    """A run with few collisions per unit strain (a dilute gas) averages Q6 over few bonds: the
+    bound cannot fall below the noise of that many independent isotropic bonds, whatever the strain
+    (χ²₁₃/(13 N_b): the 0.999 quantile is √(34.53/13/N_b))."""
+    import numpy as np
+    # φ = 1e-4, N = 32, 320 production collisions over 73.5 strain: the noise is the bonds'
+    lim = C.random_level(32, "Q6", 73.5, bonds=320)
+    assert lim >= math.sqrt(34.528 / 13 / 320)
+    # the isotropic noise of 320 bonds, sampled, stays below it 999 times in 1000
+    rng = np.random.default_rng(4)
+    from scipy import special
+    q = []
+    for _ in range(2000):
+        v = rng.normal(size=(320, 3))
+        v /= np.linalg.norm(v, axis=1)[:, None]
+        th, ph = np.arccos(v[:, 2]), np.arctan2(v[:, 1], v[:, 0])
+        ybar = [special.sph_harm_y(6, m, th, ph).mean() for m in range(-6, 7)]
+        q.append(math.sqrt(4 * math.pi / 13 * sum(abs(y) ** 2 for y in ybar)))
+    assert np.mean(np.array(q) > lim) < 0.004
+    # dense runs of the Table 2 protocol: the floor is negligible (N_b = 5e6)
+    assert C.random_level(500, "Q6", 20.0, bonds=5e6) == pytest.approx(
+        C.random_level(500, "Q6", 20.0), rel=1e-3)

@@ -98,11 +98,18 @@ def test_hcs_cumulant_edmd_vs_sonine(alpha):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("alpha", [0.9, 0.8])
+@pytest.mark.parametrize("alpha", [0.9, pytest.param(0.8, marks=pytest.mark.xfail(
+    strict=True, reason="EDMD c above DSMC by 4-6 σ at α = 0.8: the N = 500 box is at 0.79 of "
+                        "the HCS shear-instability size (see docstring)"))])
 def test_hcs_cumulant_edmd_vs_dsmc(alpha):
-    """Measured 2026-12-17: α = 0.9 EDMD −0.01501 ± 0.00057, DSMC −0.01571 ± 0.00022 (1.1 σ);
-    α = 0.8 EDMD −0.01275 ± 0.00055, DSMC −0.01450 ± 0.00022 (2.95 σ: EDMD is at the Sonine
-    −0.01258, the DSMC below it, as its own test against Sonine says, tests/test_dsmc.py)."""
+    """Measured 2026-12-17: α = 0.9 EDMD −0.01501 ± 0.00057, DSMC −0.01571 ± 0.00022 (1.1 σ).
+
+    α = 0.8: one seed of the cell engine gave −0.01275 ± 0.00055 against DSMC −0.01450 ± 0.00022
+    (2.95 σ, a pass by luck); seeds 1–3 give −0.01158 ± 0.00045 against −0.01427 ± 0.00011
+    (5.8 σ), the neighbour-list engine −0.01146 ± 0.00078 (4.1 σ; 0.1 σ from the cell engine's
+    three seeds). The excess grows with the box relative to the HCS shear-instability size L_c
+    (workflows/results/hcs/report.md: at α = 0.7, +0.000 at L/L_c = 0.25 up to +0.004 at 0.79),
+    so it is the finite box, not the engine; kept as a strict xfail, the tolerance not widened."""
     c, ce = _edmd_hcs(alpha)
     ds = _dsmc_hcs(alpha, PHI)
     cd, cde = ds["observables"]["cumulant"], ds["errors"]["cumulant"]

@@ -58,8 +58,9 @@ def test_sigterm_of_dsmc_is_an_interrupt(tmp_path):
     """``kill -TERM`` of ``hybridshear dsmc`` ended the process by the default action (killed by
     signal 15, no line; the EDMD command alone handled it); SIGTERM now behaves as Ctrl-C for
     every command: one line, exit 143, no result document."""
-    argv = ["dsmc", "--phi", "0.1", "--e-n", "0.9", "--n-particles", "2000", "--equilibrate",
-            "5", "--produce", "1e6", "--max-collisions", "1e6", "--quiet", "--json", "out.json"]
+    argv = ["dsmc", "--phi", "0.1", "--e-n", "0.9", "--n-particles", "200000", "--equilibrate",
+            "5", "--produce", "1e6", "--max-collisions", "1e9", "--quiet", "--json",
+            "out.json"]
     script = textwrap.dedent(f"""
         import os, signal, sys, threading
         from hybridshear import cli

@@ -59,7 +59,10 @@ def test_committed_documents_read_unchanged():
         raw = json.loads(p.read_text())
         r = read_result(p)
         assert dict(r) == raw  # nothing added on reading an old /1 document
-        assert r.checks == [] and r.status in ("ok", "failed")
+        if "checks" not in raw:  # written before the checks: none invented on reading
+            assert r.checks == [] and r.status in ("ok", "failed")
+        else:
+            assert r.checks == raw["checks"]
 
 
 def test_repr_and_html_are_short_and_name_the_numbers():
