@@ -7,14 +7,13 @@ exit code).  This file only collects them and turns input errors into one line a
 from __future__ import annotations
 
 import argparse
-import contextlib
 import difflib
 import importlib
 import os
 import sys
-from typing import Iterator
 
-from hybridshear.errors import InputError, LammpsUnavailable, SceneError
+from hybridshear.errors import (InputError, LammpsUnavailable, SceneError,  # noqa: F401
+                                Terminated, sigterm_raises)
 
 #: modules that register subcommands; a module not yet present is skipped
 COMMAND_MODULES = (
@@ -112,35 +111,6 @@ def _quiet_broken_pipe() -> int:
     return EXIT_BROKEN_PIPE
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised as an interrupt so that every command ends as on Ctrl-C (one line, its
-    children and temporary files cleaned up, exit 128 + 15)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__("SIGTERM")
-        self.signum = int(signum)
-
-
-@contextlib.contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
-    """While a command runs, SIGTERM raises :class:`Terminated` (unless someone set another
-    handler, or ignores it); the previous handler is back afterwards (``main`` called in-process)."""
-    import signal
-    import threading
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated(signum)
-    signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def _json_to_stdout(ns: argparse.Namespace) -> bool:
     return any(getattr(ns, k, None) == "-" for k in ("json", "json_path"))
 
@@ -164,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         atomic.stdout, sys.stdout = real_stdout, sys.stderr
     try:
         try:
-            with _sigterm_interrupts():
+            with sigterm_raises():
                 rc = int(ns.func(ns) or 0)
             real_stdout.flush()
             return rc

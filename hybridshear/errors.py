@@ -13,12 +13,18 @@ OverlapError          SceneError                   an initial configuration has 
 TrajectoryError       InputError, ValueError       a trajectory file cannot be read
 LammpsRunError        RuntimeError                 a LAMMPS run failed (lost atoms, NaN, …)
 LammpsUnavailable     ImportError                  the LAMMPS wheel is missing or will not load
+Terminated            KeyboardInterrupt            SIGTERM arrived inside :func:`sigterm_raises`
 ====================  ===========================  ================================================
 
 The old import places (``hybridshear.scene.SceneError``, ``hybridshear.cli.InputError``,
 ``hybridshear.io.checkpoint.CheckpointError`` …) re-export these classes.
 """
 from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from typing import Iterator
 
 __all__ = ["SceneError", "InputError", "CheckpointError", "OverlapError", "TrajectoryError",
            "LammpsRunError", "LammpsUnavailable"]
@@ -50,3 +56,32 @@ class LammpsRunError(RuntimeError):
 
 class LammpsUnavailable(ImportError):
     """The LAMMPS wheel (``pip install "hybridshear[lammps]"``) is missing or cannot be loaded."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an interrupt so that it ends a command as Ctrl-C does (children and
+    temporary files cleaned up, one line, exit 128 + ``signum``)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__("SIGTERM")
+        self.signum = int(signum)
+
+
+@contextlib.contextmanager
+def sigterm_raises() -> Iterator[None]:
+    """While the block runs, SIGTERM raises :class:`Terminated` in the main thread (by default it
+    would end Python at once, leaving children and temporary folders behind). A handler someone
+    else installed, an ignored SIGTERM and a call from another thread are left alone; the default
+    handler is back afterwards."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(signum)
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridshear.errors import LammpsRunError  # noqa: F401 (re-exported)
+from hybridshear.errors import LammpsRunError, Terminated, sigterm_raises  # noqa: F401
 from hybridshear.checks import finish
 from hybridshear.io.result import cpu_seconds, make_result
 from hybridshear.progress import disable_flag
@@ -45,39 +45,8 @@ MAX_OVERLAP = 0.25
 _SEED_MOD = 2 ** 31 - 2
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM received while LAMMPS ran: handled as Ctrl-C (the child and the temporary folder
-    are cleaned up), with the signal number for the exit status."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"signal {signum}")
-        self.signum = signum
-
-
 #: seconds LAMMPS gets to exit after SIGTERM before it is killed
 CHILD_GRACE_S = 5.0
-
-
-@contextlib.contextmanager
-def _sigterm_raises():
-    """While LAMMPS runs, SIGTERM raises :class:`Terminated` in the main thread (by default it
-    would end Python at once, leaving ``lmp`` running and its folder behind).  A handler someone
-    else installed, or an ignored SIGTERM, is left alone; so is a call from another thread."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.getsignal(signal.SIGTERM)
-    if old is not signal.SIG_DFL:
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated(signum)
-    signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 def _stop_child(proc: subprocess.Popen) -> None:
@@ -410,7 +379,7 @@ class LammpsRun:
                                 f"k_n={s.stiffness:.4g}: t_c/dt = {s.steps_per_contact:.3g} < "
                                 f"{MIN_STEPS_PER_CONTACT:g} steps per contact (t_c = {s.tc:.4g})")
         own_tmp = self.workdir is None
-        with _sigterm_raises():
+        with sigterm_raises():
             workdir = (Path(tempfile.mkdtemp(prefix="hybridshear-lammps-")) if own_tmp
                        else self.workdir)
             try:
