@@ -45,6 +45,7 @@ import numpy as np
 from hybridshear import methods
 from hybridshear.scene import PHI_RCP
 from hybridshear.sweep.store import Store, scene_hash
+from hybridshear.workflow.speed import pareto  # noqa: F401 (atlas.pareto, used by the charts)
 
 #: the atlas observables: name → (label, document key or None for the derived η*)
 OBSERVABLES = {"T": "T", "pressure": "p", "shear_stress": "−P_xy", "nu": "ν", "eta_star": "η*"}
@@ -859,16 +860,6 @@ POINT_COLUMNS = ("phi", "e_n", "e_t", "scene", "method", "setting", "reference_r
                  "ref_converged", "sys", "stat", "z", "resolved", "bound", "dsmc_dt_bias")
 
 
-def pareto(cost: np.ndarray, err: np.ndarray) -> np.ndarray:
-    """Indices of the Pareto front (no other point both cheaper and more accurate), by cost."""
-    ok = np.isfinite(cost) & np.isfinite(err)
-    idx = np.where(ok)[0][np.argsort(cost[ok], kind="stable")]
-    front, best = [], math.inf
-    for i in idx:
-        if err[i] < best:
-            front.append(int(i))
-            best = err[i]
-    return np.array(front, dtype=int)
 
 
 def cheapest(rows: list[dict[str, Any]], tol: float) -> dict[str, Any] | None:
