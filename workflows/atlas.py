@@ -31,7 +31,6 @@ from the store; ``--until`` stops starting new points at that time of day.
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
 import sys
 import time
@@ -43,6 +42,7 @@ from hybridshear.planner.model import plan
 from hybridshear.sweep.store import Store
 from hybridshear.workflow import atlas
 from hybridshear.workflow.atlas_report import write_report
+from hybridshear.workflow.protocol import deadline
 
 ROOT = Path(__file__).resolve().parent
 #: the reference must be this many times more precise than the tolerance it judges
@@ -187,20 +187,6 @@ def planner_check(d: atlas.Design, store: Store, out: Path) -> list[dict]:
     return rows
 
 
-def _deadline(text: str | None) -> float | None:
-    if not text:
-        return None
-    try:
-        h, m = (int(x) for x in text.split(":"))
-        now = dt.datetime.now()
-        when = now.replace(hour=h, minute=m, second=0, microsecond=0)
-    except ValueError:
-        raise SystemExit(f"--until {text!r} is invalid: allowed HH:MM") from None
-    if when < now:
-        when += dt.timedelta(days=1)
-    return when.timestamp()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", type=Path, default=None)
@@ -212,8 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cost", action="store_true", help="print the cost summary and exit")
     ns = ap.parse_args(argv)
     try:
-        deadline = _deadline(ns.until)
-    except SystemExit as exc:
+        until = deadline(ns.until)
+    except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
     design = atlas.QUICK if ns.quick else atlas.FULL
@@ -226,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     if not ns.report:
         store.check_writable()
         t0 = time.time()
-        n = atlas.run_all(design, store, lammps=lammps, deadline=deadline,
+        n = atlas.run_all(design, store, lammps=lammps, deadline=until,
                           log=lambda s: print(s, file=sys.stderr, flush=True),
                           extra=planner_tasks)
         print(f"atlas: ran {n} points in {time.time() - t0:.0f} s", file=sys.stderr)

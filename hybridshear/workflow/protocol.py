@@ -60,6 +60,42 @@ def workflow_arguments(doc: str, argv: list[str] | None, quick_help: str, *,
     return args, Store(args.out / "store")
 
 
+def deadline(text: str | None, *, next_day: bool = True) -> float | None:
+    """The clock time of a workflow's ``--until HH:MM`` (start no new point after it).
+
+    Parameters
+    ----------
+    text : str or None
+        ``HH:MM``, a local time of day; None or empty: no deadline.
+    next_day : bool
+        A time already past today means that time tomorrow (else it lies in the past, and the
+        workflow starts nothing).
+
+    Returns
+    -------
+    float or None
+        Seconds since the epoch.
+
+    Raises
+    ------
+    ValueError
+        ``text`` is not a time of day ``HH:MM``.
+    """
+    import datetime as dt
+
+    if not text:
+        return None
+    try:
+        h, m = (int(x) for x in text.split(":"))
+        now = dt.datetime.now()
+        when = now.replace(hour=h, minute=m, second=0, microsecond=0)
+    except ValueError:
+        raise ValueError(f"--until {text!r} is invalid: allowed HH:MM (00:00 to 23:59)") from None
+    if next_day and when < now:
+        when += dt.timedelta(days=1)
+    return when.timestamp()
+
+
 def run_in_store(store: Store, scene, *, overlap_tolerance: int | None = 0
                  ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Compute one scene into ``store`` in this process unless it is there already.

@@ -1,9 +1,10 @@
 """The steady sheared states of seed 001 (Kumaran 2009) read from a sweep store.
 
-The library side of ``workflows/kumaran2009.py``: a family's documents from a
-:class:`hybridshear.sweep.Store` (:func:`family_docs`), its stability map (seed 001 Table 1,
-:func:`stability`), the eq. 3.25 fit of ν* (Table 2, :func:`fit_family`) and the simple
-kinetic-theory values beside Figs 20–22 (:func:`chapman_enskog`).
+Part of the library side of ``workflows/kumaran2009.py``: a family's documents from a
+:class:`hybridshear.sweep.Store` (:func:`family_docs`), the eq. 3.25 fit of ν* (Table 2,
+:func:`fit_family`) and the simple kinetic-theory values beside Figs 20–22
+(:func:`chapman_enskog`).  Table 1 (the stability limit from the checks) is
+:mod:`hybridshear.workflow.sheared_tables`.
 """
 from __future__ import annotations
 
@@ -15,10 +16,9 @@ from hybridshear.analysis.collision_fit import fit_collision_divergence
 from hybridshear.edmd.scene import Scene
 from hybridshear.sweep import Store, scene_hash
 
+#: the eq. 3.25 fit (Table 2) uses φ ≥ this
 PHI_FIT_MIN = 0.52
-#: the homogeneous-shear check of Table 1: |du_x/dy − γ̇| ≤ this fraction of γ̇
-PROFILE_TOL = 0.05
-#: the random-state check: Q6 below this (seed 001: Q6 ≈ 0 random, > 0.5 ordered)
+#: the random-state level: Q6 below this (seed 001: Q6 ≈ 0 random, > 0.5 ordered)
 Q6_RANDOM = 0.1
 
 
@@ -38,30 +38,6 @@ def family_docs(store: Store, scenes: list[Scene], e_n: float, e_t: float, n: in
             if doc is not None:
                 out.append((sc.phi, doc))
     return sorted(out, key=lambda x: x[0])
-
-
-def stability(docs) -> dict:
-    """φ_max of a family: the largest φ up to which every point is ok (no overlaps, no failure);
-    φ_max,lin also needs the fitted shear rate within PROFILE_TOL of γ̇ = 1, and φ_max,random in
-    addition Q6 < Q6_RANDOM (the random sheared state whose ν* seed 001 fits)."""
-    phi_max = phi_lin = phi_rand = math.nan
-    first_fail = ""
-    lin_ok = rand_ok = True
-    for phi, doc in docs:
-        if doc["status"] != "ok":
-            first_fail = f"φ={phi}: {doc.get('reason')}"
-            break
-        phi_max = phi
-        g = doc["observables"].get("shear_rate_fit")
-        q6 = doc["observables"].get("Q6")
-        lin_ok = lin_ok and g is not None and abs(g - 1.0) <= PROFILE_TOL
-        rand_ok = rand_ok and lin_ok and q6 is not None and q6 < Q6_RANDOM
-        if lin_ok:
-            phi_lin = phi
-        if rand_ok:
-            phi_rand = phi
-    return {"phi_max": phi_max, "phi_max_linear": phi_lin, "phi_max_random": phi_rand,
-            "first_failure": first_fail}
 
 
 def chapman_enskog(doc: dict) -> dict:
