@@ -38,3 +38,12 @@ def test_tables_from_the_committed_store(tmp_path):
     # without the collapse-guard point the family's φ_ad is the paper's (0.583), not 0.574
     assert float(row["phi_ad"]) == pytest.approx(0.583, abs=0.004)
     assert float(row["phi_ad_before"]) == pytest.approx(0.574, abs=0.001)
+
+
+def test_an_invalid_until_is_one_line_and_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "workflows/kumaran2009.py"), str(tmp_path),
+                        "--table1", "--until", "25:00"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "--until '25:00' is invalid: allowed HH:MM (00:00 to 23:59)"
+    assert not (tmp_path / "store").exists()
