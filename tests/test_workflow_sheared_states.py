@@ -39,14 +39,16 @@ def test_value_is_nan_where_the_document_lacks_the_observable():
     assert all(math.isnan(x) for x in k09.value({"observables": {}, "errors": {}}, "nu"))
 
 
-def test_family_docs_reads_one_family_and_size_sorted_by_phi(tmp_path):
+def test_family_docs_reads_one_family_and_size_sorted_by_phi(tmp_path, steady_doc):
     store = Store(tmp_path / "store")
     run = dict(equilibrate=10, produce=10, n_blocks=5)
     scenes = [Scene(phi=p, e_n=0.9, e_t=e_t, n_particles=n, **run)
               for p in (0.56, 0.52, 0.54) for e_t in (-1.0, 1.0) for n in (256, 500)]
     for sc in scenes:
         if sc.phi != 0.54:          # 0.54 not run
-            store.write(scene_hash(sc.to_dict()), {"scene": sc.to_dict(), "tag": sc.phi})
+            doc = steady_doc(sc.phi, sc.e_n, sc.e_t)
+            doc["scene"] = sc.to_dict()
+            store.write(scene_hash(sc.to_dict()), doc)
     got = k09.family_docs(store, scenes, 0.9, 1.0, 500)
     assert [phi for phi, _ in got] == [0.52, 0.56]
     assert all(d["scene"]["e_t"] == 1.0 and d["scene"]["n_particles"] == 500 for _, d in got)

@@ -27,8 +27,9 @@ def _tail_slope(t: np.ndarray, psi: np.ndarray, err: np.ndarray, t0: float,
     return float(coef[0]), float(math.sqrt(cov[0, 0]))
 
 
-def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime: dict,
-                 planned: list[Point] | None = None, not_redrawn: list[str] = ()) -> None:
+def _summary(A: dict[str, dict], pr: dict, runtime: dict, planned: list[Point] | None,
+             not_redrawn) -> list[str]:
+    """Title, protocol, cost, and the points not run, failed or migrated."""
     ok = [a for a in A.values() if a.get("status") == "ok"]
     failed = [a for a in A.values() if a.get("status") != "ok"]
     missing = [p for p in (planned or []) if p.name not in A]
@@ -65,9 +66,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
                                       f"stays): {', '.join(not_redrawn)}." if not_redrawn else ""),
               ""]
 
-    def get(phi, e_n, e_t, n=500, shear=1.0, kind="D", need=None, fig=None):
-        return lookup(A, phi, e_n, e_t, n, shear, kind, need=need, fig=fig)
+    return L
 
+
+def _fig05(A: dict[str, dict], pr: dict, get) -> list[str]:
+    """Fig. 5: the MSD of the small box that orders beside N = 500."""
+    L: list[str] = []
     # fig 5
     L += ["## Fig. 5 — MSD, smooth e_n = 0.9, φ = 0.58 (`fig05_msd.png`)", "",
           "Paper: N = 256 orders (⟨Δx²⟩ faster than t, ⟨Δy²⟩, ⟨Δz²⟩ slower); N = 500 stays random "
@@ -88,6 +92,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
         L.append(f"| {n} (seed {seed}) | {_fmt(a['Q6'], a['Q6_err'], 3)} | {_fmt(a['q6'], a['q6_err'], 3)} | "
                  f"{_fmt(a['D']['xx'], a['D_err']['xx'])} | {_fmt(a['D']['yy'], a['D_err']['yy'])}"
                  f" | {_fmt(a['D']['zz'], a['D_err']['zz'])} | {_fmt(slope, nd=3)} |")
+    return L
+
+
+def _diffusion(A: dict[str, dict], checks: dict) -> list[str]:
+    """Figs 6–8: the diffusion tensor of every family and the paper's statements about it."""
+    L: list[str] = []
     # figs 6-8
     L += ["", "## Figs 6–8 — diffusion coefficients (`fig06_diffusion.png`, `fig07_dxx_strain.png`, "
           "`fig08_dxx_temperature.png`, `diffusion.csv`)", "",
@@ -126,6 +136,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
               f"(paper: 10–15 %).",
               f"* D_xx/γ̇d² from {min(dxx):.4f} to {max(dxx):.4f} (paper: 0.05–0.15)." if dxx
               else ""]
+    return L
+
+
+def _trends(A: dict[str, dict]) -> list[str]:
+    """The e_n and roughness trends of Figs 7–8 at the φ every family has."""
+    L: list[str] = []
     # the e_n and roughness trends of figs 7-8 at the φ every family has
     fam = {ft: {a["point"]["phi"]: a for a in _family(A, *ft)} for ft in D_FAMILIES}
     common = sorted(set.intersection(*[set(v) for v in fam.values()])) if fam else []
@@ -152,6 +168,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
               f"{2 * len(common)} (φ, roughness) pairs.",
               f"* D_xx/√T_t increasing as e_n decreases (0.95 < 0.8 < 0.6) at {n_sq} of "
               f"{2 * len(common)} pairs."]
+    return L
+
+
+def _isf(checks: dict, get) -> list[str]:
+    """Figs 10–12: F_s(k, t), its advection by the shear and its slope against the MSD."""
+    L: list[str] = []
     # figs 10-12
     L += ["", "## Figs 10–12 — self intermediate scattering function", ""]
     a45, a50, a57 = (get(0.45, 1.0, 1.0, shear=0.0, need="isf"),
@@ -194,6 +216,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
                      f"{'yes' if r['ok'] else 'NO'} |")
         npass = sum(r["ok"] for r in checks["isf_vs_msd"])
         L.append(f"\n{npass} of {len(checks['isf_vs_msd'])} comparisons within 3σ.")
+    return L
+
+
+def _vacf(get) -> list[str]:
+    """Figs 13–14: the velocity autocorrelation, elastic and sheared."""
+    L: list[str] = []
     # figs 13-14
     L += ["", "## Figs 13–14 — velocity autocorrelation", ""]
     for phi in (0.2, 0.45, 0.5, 0.55):
@@ -231,6 +259,12 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
         L.append(f"* φ={phi:g}: " + ", ".join(row) + f"; |ψ(tγ̇=1)| = {abs(psi[j1]):.2g} ± "
                  f"{err[j1]:.1g}; collision time 1/ω = {1 / a['collision_rate']:.4f}/γ̇; slope of "
                  f"ln|ψ| against ln t over tγ̇ = 0.1–0.5: {sl:.2f} ± {se:.2f} (paper's guide −9/2)")
+    return L
+
+
+def _enskog(checks: dict) -> list[str]:
+    """Elastic equilibrium diffusion against Enskog and Speedy."""
+    L: list[str] = []
     if checks["enskog"]:
         L += ["", "## Elastic equilibrium diffusion against Enskog", "",
               "D_E = 3/(8nd²χ)√(T/πm), χ Carnahan–Starling.  MD is known to deviate from D_E "
@@ -245,6 +279,40 @@ def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime:
                      f"{'yes' if r['ok_speedy'] else 'NO'} | "
                      f"{_fmt(r.get('D_green_kubo'), r.get('D_green_kubo_err'))} | "
                      f"{'yes' if r.get('ok_gk') else ('–' if 'ok_gk' not in r else 'NO')} |")
+    return L
+
+
+def write_report(A: dict[str, dict], checks: dict, out: Path, pr: dict, runtime: dict,
+                 planned: list[Point] | None = None, not_redrawn: list[str] = ()) -> None:
+    """Write ``out/report.md``.
+
+    Parameters
+    ----------
+    A : dict
+        name → analysis of every point (:func:`hybridshear.workflow.dynamics.analyse_point`).
+    checks : dict
+        :func:`hybridshear.workflow.dynamics.run_checks` of ``A``.
+    out : path
+        The output folder.
+    pr : dict
+        The protocol (``name``, ``equilibrate``, ``produce``, ``min_span``, ``seed``).
+    runtime : dict
+        CPU seconds of this invocation (``cpu_run``, ``cpu_analysis``).
+    planned : list of Point, optional
+        The declared points (those not in ``A`` are listed as not run).
+    not_redrawn : list of str
+        Figures kept as committed for want of curves.
+    """
+    def get(phi, e_n, e_t, n=500, shear=1.0, kind="D", need=None, fig=None):
+        return lookup(A, phi, e_n, e_t, n, shear, kind, need=need, fig=fig)
+
+    L = _summary(A, pr, runtime, planned, not_redrawn)
+    L += _fig05(A, pr, get)
+    L += _diffusion(A, checks)
+    L += _trends(A)
+    L += _isf(checks, get)
+    L += _vacf(get)
+    L += _enskog(checks)
     (out / "report.md").write_text("\n".join(L) + "\n")
 
 
