@@ -27,6 +27,24 @@ def shear_meta(universe, meta: ShearMeta | None = None) -> ShearMeta:
     return meta
 
 
+def result_property(name: str, doc: str) -> property:
+    """A read-only property holding ``results[name]`` of an analysis (freud's model).
+
+    Parameters
+    ----------
+    name : str
+        The key in ``results``.
+    doc : str
+        The property's docstring.
+
+    Returns
+    -------
+    property
+        Gives ``self.results[name]``; before :meth:`run` an AttributeError that says so.
+    """
+    return property(lambda self: self._result(name), doc=doc)
+
+
 class ShearAnalysisBase(AnalysisBase):
     """Base class: ``Analysis(universe, ...).run(start, stop, step)`` then ``.results``.
 

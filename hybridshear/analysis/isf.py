@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybridshear.analysis.base import (ShearAnalysisBase, block_slices, linear_fit,
-                                       mean_and_error)
+                                       mean_and_error, result_property)
 from hybridshear.analysis.correlate import correlation
 from hybridshear.analysis.plotting import new_axes, units
 from hybridshear.io.trajectory import TrajectoryError
@@ -145,15 +145,9 @@ class SelfISF(ShearAnalysisBase):
         self._phase = self._ycell = None
 
     # results as properties (freud's model) ------------------------------------------------
-    @property
-    def F(self) -> dict[str, np.ndarray]:
-        """Complex F_s(k, t) per wave vector name (``kx1`` = k along x with n = 1, …)."""
-        return self._result("F")
-
-    @property
-    def time(self) -> np.ndarray:
-        """Lag times of :attr:`F`."""
-        return self._result("time")
+    F = result_property(
+        "F", "Complex F_s(k, t) per wave vector name (``kx1`` = k along x with n = 1, …).")
+    time = result_property("time", "Lag times of :attr:`F`.")
 
     @staticmethod
     def describe(name: str, k: np.ndarray) -> str:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybridshear.analysis.base import (ShearAnalysisBase, block_slices, lag_window, linear_fit,
-                                       mean_and_error)
+                                       mean_and_error, result_property)
 from hybridshear.analysis.correlate import correlation, displacement_correlation, origin_mean
 from hybridshear.analysis.plotting import new_axes, units
 from hybridshear.io.trajectory import TrajectoryError
@@ -171,25 +171,11 @@ class ShearMSD(ShearAnalysisBase):
         self._U = self._na = None
 
     # results as properties (freud's model) ------------------------------------------------
-    @property
-    def D(self) -> dict[str, float]:
-        """Diffusion tensor components D_xx, D_yy, D_zz, D_xy (non-affine route)."""
-        return self._result("D")
-
-    @property
-    def D_err(self) -> dict[str, float]:
-        """Standard errors of :attr:`D` (scatter over time blocks)."""
-        return self._result("D_err")
-
-    @property
-    def msd(self) -> dict[str, np.ndarray]:
-        """Non-affine MSD components against :attr:`time`."""
-        return self._result("msd")
-
-    @property
-    def time(self) -> np.ndarray:
-        """Lag times of :attr:`msd`."""
-        return self._result("time")
+    D = result_property(
+        "D", "Diffusion tensor components D_xx, D_yy, D_zz, D_xy (non-affine route).")
+    D_err = result_property("D_err", "Standard errors of :attr:`D` (scatter over time blocks).")
+    msd = result_property("msd", "Non-affine MSD components against :attr:`time`.")
+    time = result_property("time", "Lag times of :attr:`msd`.")
 
     def plot(self, ax=None):
         """MSD components against lag time (log–log), the fitted 2 D t lines and, if computed,

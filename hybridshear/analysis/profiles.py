@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from hybridshear.analysis.base import ShearAnalysisBase, block_slices, mean_and_error
+from hybridshear.analysis.base import (ShearAnalysisBase, block_slices, mean_and_error,
+                                       result_property)
 from hybridshear.analysis.plotting import new_axes, units
 from hybridshear.io.trajectory import TrajectoryError
 
@@ -257,15 +258,9 @@ class ShearProfiles(ShearAnalysisBase):
         self._bins = self._S = self._W = self._O = self._OO = None
 
     # results as properties (freud's model) ------------------------------------------------
-    @property
-    def T(self) -> float:
-        """Translational temperature T (``results.T``)."""
-        return self._result("T")
-
-    @property
-    def shear_rate_fit(self) -> float:
-        """Fitted γ̇ of u_x = a + γ̇_fit y (``results.shear_rate_fit``)."""
-        return self._result("shear_rate_fit")
+    T = result_property("T", "Translational temperature T (``results.T``).")
+    shear_rate_fit = result_property(
+        "shear_rate_fit", "Fitted γ̇ of u_x = a + γ̇_fit y (``results.shear_rate_fit``).")
 
     @property
     def profiles(self) -> Profiles:

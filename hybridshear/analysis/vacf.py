@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybridshear.analysis.base import ShearAnalysisBase
+from hybridshear.analysis.base import result_property, ShearAnalysisBase
 from hybridshear.analysis.correlate import correlation
 from hybridshear.analysis.plotting import new_axes, units
 from hybridshear.io.trajectory import TrajectoryError
@@ -100,15 +100,8 @@ class VACF(ShearAnalysisBase):
         self._u = self._y = None
 
     # results as properties (freud's model) ------------------------------------------------
-    @property
-    def psi(self) -> dict[str, np.ndarray]:
-        """Normalised VACF ψ_ii(t), i = x, y, z."""
-        return self._result("psi")
-
-    @property
-    def time(self) -> np.ndarray:
-        """Lag times of :attr:`psi`."""
-        return self._result("time")
+    psi = result_property("psi", "Normalised VACF ψ_ii(t), i = x, y, z.")
+    time = result_property("time", "Lag times of :attr:`psi`.")
 
     def plot(self, ax=None):
         """ψ_xx, ψ_yy, ψ_zz against lag time (first quarter of the lags); returns the Axes."""
