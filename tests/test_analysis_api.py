@@ -66,3 +66,17 @@ def test_short_reprs(run):
     for t in texts:
         assert "\n" not in t and len(t) < 200, t
     assert texts[1].endswith("not run)") and texts[2].endswith(", run)")
+
+
+@pytest.mark.parametrize("cls, names", [(ShearMSD, ("D", "D_err", "msd", "time")),
+                                        (SelfISF, ("F", "time")), (VACF, ("psi", "time")),
+                                        (ShearProfiles, ("T", "shear_rate_fit"))])
+def test_result_properties_are_the_results_after_run_and_one_line_before(run, cls, names):
+    a = cls(load_trajectory(run[0]))
+    for name in names:
+        with pytest.raises(AttributeError, match=rf"^{cls.__name__}\.{name} is not computed yet"):
+            getattr(a, name)
+        assert getattr(cls, name).__doc__        # documented
+    a.run()
+    for name in names:
+        assert getattr(a, name) is a.results[name]
