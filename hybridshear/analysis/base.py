@@ -9,7 +9,7 @@ An analysis subclasses :class:`ShearAnalysisBase` and implements ``_setup()`` (a
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
@@ -208,18 +208,3 @@ def log_sample(n: int, points: int = 60) -> np.ndarray:
         return np.arange(n)
     idx = np.unique(np.concatenate(([0], np.geomspace(1, n - 1, points - 1).astype(int))))
     return idx
-
-
-def jsonable(results: Any) -> Any:
-    """Convert an MDAnalysis ``Results`` tree (dicts, arrays) into plain JSON types."""
-    if isinstance(results, dict):
-        return {str(k): jsonable(v) for k, v in results.items()}
-    if isinstance(results, (list, tuple)):
-        return [jsonable(v) for v in results]
-    if isinstance(results, np.ndarray):
-        if np.iscomplexobj(results):
-            return {"real": results.real.tolist(), "imag": results.imag.tolist()}
-        return results.tolist()
-    if isinstance(results, np.generic):
-        return results.item()
-    return results
