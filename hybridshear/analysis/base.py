@@ -9,7 +9,7 @@ An analysis subclasses :class:`ShearAnalysisBase` and implements ``_setup()`` (a
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
@@ -25,6 +25,24 @@ def shear_meta(universe, meta: ShearMeta | None = None) -> ShearMeta:
         raise TrajectoryError("an analysis needs the shear metadata: open the trajectory with "
                               "hybridshear.io.trajectory.load_trajectory (or pass meta)")
     return meta
+
+
+def result_property(name: str, doc: str) -> property:
+    """A read-only property holding ``results[name]`` of an analysis (freud's model).
+
+    Parameters
+    ----------
+    name : str
+        The key in ``results``.
+    doc : str
+        The property's docstring.
+
+    Returns
+    -------
+    property
+        Gives ``self.results[name]``; before :meth:`run` an AttributeError that says so.
+    """
+    return property(lambda self: self._result(name), doc=doc)
 
 
 class ShearAnalysisBase(AnalysisBase):
@@ -190,18 +208,3 @@ def log_sample(n: int, points: int = 60) -> np.ndarray:
         return np.arange(n)
     idx = np.unique(np.concatenate(([0], np.geomspace(1, n - 1, points - 1).astype(int))))
     return idx
-
-
-def jsonable(results: Any) -> Any:
-    """Convert an MDAnalysis ``Results`` tree (dicts, arrays) into plain JSON types."""
-    if isinstance(results, dict):
-        return {str(k): jsonable(v) for k, v in results.items()}
-    if isinstance(results, (list, tuple)):
-        return [jsonable(v) for v in results]
-    if isinstance(results, np.ndarray):
-        if np.iscomplexobj(results):
-            return {"real": results.real.tolist(), "imag": results.imag.tolist()}
-        return results.tolist()
-    if isinstance(results, np.generic):
-        return results.item()
-    return results
