@@ -13,7 +13,8 @@ import os
 import sys
 
 from hybridshear.errors import (InputError, LammpsUnavailable, SceneError,  # noqa: F401
-                                Terminated, sigterm_raises)
+                                Terminated, clear_unhandled_interrupt_flag, interrupts_not_lost,
+                                sigterm_raises)
 
 #: modules that register subcommands; a module not yet present is skipped
 COMMAND_MODULES = (
@@ -116,14 +117,30 @@ def _json_to_stdout(ns: argparse.Namespace) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit code (0 ok or warning, 1 run failure, 2 refused, 130/143
+    interrupted by SIGINT/SIGTERM at any moment, 141 stdout closed)."""
+    with sigterm_raises(), interrupts_not_lost():
+        rc = _main(argv)
+    if rc in (130, 143):
+        clear_unhandled_interrupt_flag()
+    return rc
+
+
+def _interrupted(exc: KeyboardInterrupt, command: str | None) -> int:
+    signum = getattr(exc, "signum", None)  # SIGTERM turned into an interrupt
+    how = f" (signal {signum})" if signum else ""
+    print(f"hybridshear{' ' + command if command else ''}: interrupted{how}", file=sys.stderr)
+    return 128 + (signum or 2)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         parser = build_parser()  # imports numpy, Numba, … (seconds): Ctrl-C may come here
         ns = parser.parse_args(argv)
     except BrokenPipeError:  # --help into a closed pipe
         return _quiet_broken_pipe() if _stdout_reader_gone() else 1
-    except KeyboardInterrupt:
-        print("hybridshear: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc, None)
     if not getattr(ns, "func", None):
         parser.print_help()
         return 2
@@ -134,8 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         atomic.stdout, sys.stdout = real_stdout, sys.stderr
     try:
         try:
-            with sigterm_raises():
-                rc = int(ns.func(ns) or 0)
+            rc = int(ns.func(ns) or 0)
             real_stdout.flush()
             return rc
         finally:
@@ -161,10 +177,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", None)  # SIGTERM turned into an interrupt
-        how = f" (signal {signum})" if signum else ""
-        print(f"hybridshear {ns.command}: interrupted{how}", file=sys.stderr)
-        return 128 + (signum or 2)
+        return _interrupted(exc, ns.command)
 
 
 if __name__ == "__main__":

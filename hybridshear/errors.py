@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from typing import Iterator
 
@@ -85,3 +86,57 @@ def sigterm_raises() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+#: seconds after an interrupt was swallowed (raised inside a callback from C, where Python can
+#: only report it) before it is delivered again to the main thread
+REDELIVER_S = 0.05
+
+
+@contextlib.contextmanager
+def interrupts_not_lost() -> Iterator[None]:
+    """While the block runs, an interrupt that Python could only report as "ignored" is
+    delivered again, so that Ctrl-C and SIGTERM always end a command.
+
+    A signal's handler runs in the main thread at the next bytecode, wherever that is.  When
+    that is a Python callback called from C (llvmlite's object-cache hooks run so while Numba
+    loads a cached kernel), the KeyboardInterrupt cannot propagate: ctypes reports it through
+    :data:`sys.unraisablehook` and drops it, and the run went on (to the fuzz campaign's 60 s
+    kill).  Here such an interrupt is not printed; the same signal is raised again in the main
+    thread :data:`REDELIVER_S` later (:func:`_thread.interrupt_main`), once the callback is over.
+    """
+    import _thread
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = sys.unraisablehook
+    timers: list[threading.Timer] = []
+
+    def hook(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, KeyboardInterrupt):
+            signum = int(getattr(exc, "signum", 0) or signal.SIGINT)
+            t = threading.Timer(REDELIVER_S, _thread.interrupt_main, (signum,))
+            t.daemon = True
+            timers.append(t)
+            t.start()
+            return
+        old(unraisable)
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        for t in timers:
+            t.cancel()
+        if sys.unraisablehook is hook:
+            sys.unraisablehook = old
+
+
+def clear_unhandled_interrupt_flag() -> None:
+    """Forget that a KeyboardInterrupt once left a nested ``PyRun_*`` call (C code running Python
+    source during an import): CPython 3.11 then ends the process by SIGINT at exit whatever
+    :func:`sys.exit` asked, although the interrupt was handled and reported.  Called by the
+    command line when it returns 130/143; a no-op where the flag is not an exported symbol."""
+    with contextlib.suppress(Exception):
+        import ctypes
+        ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0

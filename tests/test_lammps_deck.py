@@ -68,8 +68,22 @@ def test_import_refuses_folders_without_a_deck_or_outputs(tmp_path, capsys):
     assert main(["lammps", "--import", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "deck.json" in err[0]
+    # a deck never run is a refusal (exit 2, one line naming the missing log), not a failed run;
+    # before: exit 1 and a ``failed`` document
     d = tmp_path / "never-run"
     assert main(["lammps", "--write-deck", str(d), *FLAGS]) == 0
+    capsys.readouterr()
+    assert main(["lammps", "--import", str(d), "--json", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "usf.log missing" in err[0] and "has not been run" in err[0]
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_import_of_a_run_cut_short_is_a_failed_document(tmp_path, capsys):
+    """A deck whose run started (a log) but left no averages: that run failed, and says why."""
+    d = tmp_path / "cut-short"
+    assert main(["lammps", "--write-deck", str(d), *FLAGS]) == 0
+    (d / "usf.log").write_text("LAMMPS (22 Jul 2025)\n")
     assert main(["lammps", "--import", str(d), "--json", str(tmp_path / "r.json")]) == 1
     doc = read_result(tmp_path / "r.json")
     assert doc["status"] == "failed" and "usf.ave" in doc["reason"]

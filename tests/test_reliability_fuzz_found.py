@@ -210,13 +210,12 @@ def test_sigterm_handler_is_restored_after_main(capsys):
     assert signal.getsignal(signal.SIGTERM) is before
 
 
-@pytest.mark.xfail(reason="open: a SIGINT in the first seconds of a dsmc command (while the kernels "
-                          "load) can be lost with no output (campaign seed 2026, case 2884); the "
-                          "bounded kernel call is tested below", strict=False)
 def test_dsmc_tiny_time_step_still_answers_ctrl_c():
     """``dsmc --dt 1e-9`` then Ctrl-C: the kernel ran half a collision per particle (5e8 steps)
     in one call, so SIGINT waited for ever (killed at 60 s by the campaign); a call is now capped
-    so that the run returns to Python about once a second."""
+    so that the run returns to Python about once a second.  The signal 8 s after the parser may
+    also land while Numba loads the cached kernels, inside llvmlite's ctypes callbacks, where it
+    was lost (campaign seed 2026, case 2884; an xfail until the interrupt was delivered again)."""
     script = textwrap.dedent("""
         import os, signal, sys, threading, time
         from hybridshear import cli
@@ -229,7 +228,7 @@ def test_dsmc_tiny_time_step_still_answers_ctrl_c():
         print(rc, time.monotonic() - t0)
     """)
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                       env=_env(), timeout=300)
+                       env=_env(), timeout=300, preexec_fn=_interactive_signals)
     rc, took = p.stdout.split()
     assert int(rc) == 130 and "interrupted" in p.stderr
     assert float(took) < 8.0 + 30.0  # the signal acted within seconds, not never
@@ -295,3 +294,89 @@ def test_checkpoint_with_a_damaged_zip_header_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(np, "load", damaged)
     with pytest.raises(CheckpointError, match="corrupt or truncated"):
         load_checkpoint(ck, "edmd")
+
+
+def _swallowing_parser(sig: int):
+    """A stand-in for the kernels' load: ``sig`` arrives while Python runs a callback called from
+    C (as llvmlite's object-cache hooks run while Numba loads a cached kernel), then the start-up
+    goes on for 5 s."""
+    import ctypes
+    import time
+
+    def build():
+        def hook():
+            os.kill(os.getpid(), sig)
+            for _ in range(100000):  # the handler runs here; ctypes can only report its exception
+                pass
+        ctypes.CFUNCTYPE(None)(hook)()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 5.0:
+            pass
+        return real()
+    real = cli.build_parser
+    return build
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupt_inside_a_callback_from_c_is_not_lost(monkeypatch, capsys, sig, code):
+    """Campaign seed 2026, case 2884: SIGINT 2.5 s into a fresh ``python -m hybridshear dsmc``,
+    while Numba loaded its cached kernels: the KeyboardInterrupt was raised inside llvmlite's
+    ctypes callback, reported as "ignored" and dropped, and the run went on to the 60 s kill.
+    Now the same signal is delivered again once the callback is over: one line, 130/143, within
+    about a second (before: the start-up went on, then the command ran, exit 0)."""
+    import time
+    monkeypatch.setattr(cli, "build_parser", _swallowing_parser(sig))
+    hook = sys.unraisablehook
+    t0 = time.monotonic()
+    rc = cli.main(["theory", "eta", "--phi", "0.3", "--e-n", "0.9"])
+    took = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert rc == code and took < 1.5
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err and "Traceback" not in err
+    assert sys.unraisablehook is hook
+
+
+def _interactive_signals() -> None:
+    """A child as started from an interactive shell (a test run in the background ignores
+    SIGINT, and an ignored SIGINT stays ignored in the child)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("sig,code", [("INT", 130), ("TERM", 143)])
+def test_signal_at_any_moment_of_start_up_is_one_line(sig, code):
+    """``python -m hybridshear dsmc …`` signalled at moments spread over its start-up (the
+    interpreter's imports, the commands' imports, the scene, the kernels' load, the first
+    kernel calls): each time one line, exit 130/143, within about a second.  Before: a
+    KeyboardInterrupt traceback while ``hybridshear.cli`` was imported, death by signal 15 for
+    SIGTERM before ``main``'s handler, death by SIGINT after the line (a KeyboardInterrupt that
+    had left a nested ``PyRun`` during an import), and now and then a lost signal."""
+    import time
+    argv = [sys.executable, "-m", "hybridshear", "dsmc", "--phi", "0.3", "--e-n", "0.7",
+            "--n-particles", "500", "--drive", "none", "--equilibrate", "5", "--produce", "1e6",
+            "--max-collisions", "1e6", "--quiet"]
+    # the interpreter's own start-up (site-packages' .pth files, before any line of the package)
+    # keeps Python's defaults: the moments start after it
+    t0 = time.monotonic()
+    for _ in range(3):
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+    t_py = (time.monotonic() - t0) / 3
+    bad = []
+    for delay in (1.5 * t_py + d for d in (0.0, 0.1, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)):
+        p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=_env(), preexec_fn=_interactive_signals)
+        time.sleep(delay)
+        p.send_signal(getattr(signal, "SIG" + sig))
+        t0 = time.monotonic()
+        try:
+            _, err = p.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.communicate()
+            bad.append((round(delay, 2), "lost"))
+            continue
+        took = time.monotonic() - t0
+        lines = err.strip().splitlines()
+        if p.returncode != code or len(lines) != 1 or "interrupted" not in err or took > 3.0:
+            bad.append((round(delay, 2), p.returncode, round(took, 2), lines[-3:]))
+    assert not bad

@@ -115,6 +115,12 @@ class Gen:
         user = "self"
         if os.geteuid() == 0 and (r.random() < 0.25 or "needs_nobody" in self.tags):
             user = "nobody"
+        if kind == "sweep":
+            # a sweep starts Dask workers, fresh interpreters that import numpy, distributed, …
+            # from this interpreter's site-packages (here under /root, unreadable by nobody):
+            # as nobody it tests this machine's install, not the package (4 "tracebacks" of
+            # seed 2026 were that).  Without Dask the sweep's one line is a unit test.
+            user = "self"
         mode = "subprocess" if r.random() < SUBPROCESS_SHARE else "fork"
         if any(s.signal for s in steps) and r.random() < SIGNAL_SUBPROCESS_SHARE:
             mode = "subprocess"
@@ -832,6 +838,12 @@ def _preexec(umask: int, user: str):
     def f():
         os.setpgid(0, 0)
         os.umask(umask)
+        # the dispositions of a process started from an interactive shell: a harness run in the
+        # background (``cmd &``) ignores SIGINT, exec keeps an ignored signal ignored, and
+        # Python then leaves SIGINT ignored -- a subprocess case's Ctrl-C was lost (seed 2026,
+        # case 2884: killed at 60 s with no output)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         if user == "nobody":
             pw = pwd.getpwnam("nobody")
             os.setgroups([])

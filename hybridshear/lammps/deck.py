@@ -205,12 +205,16 @@ def import_deck(directory: str | Path) -> dict[str, Any]:
     The observables, errors and diagnostics are computed as in a driver run (the same code reads the
     same files); ``cost`` comes from the log: ``wall_s`` is the summed loop time, ``cpu_s`` the loop
     times × ranks (× CPU use where the log gives it; ``cost.cpu_s_source`` says which).  A run
-    that did not finish gives a ``failed`` document with the reason.
+    that did not finish gives a ``failed`` document with the reason; a deck never run (no log)
+    raises :class:`DeckError`.
     """
     from hybridshear.lammps.runner import LammpsRunError, RunFiles, _log_info
     d = Path(directory).resolve()
     spec = read_deck(d)
     files = RunFiles(d)
+    if not files.log.exists():  # never run: nothing to build a document from (not a run failure)
+        raise DeckError(f"deck {d}: {files.log.name} missing: the deck has not been run "
+                        f"(cd {d} && sh run.sh)")
     cost = _log_cost(files.log)
     run = run_from_deck(spec, mpi=cost["ranks"] if cost["ranks"] > 1 else None)
     started = files.log.stat().st_mtime if files.log.exists() else time.time()

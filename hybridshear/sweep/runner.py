@@ -115,6 +115,8 @@ CLUSTER_START_TIMEOUT_S = 60.0
 #: a point whose worker is lost is resubmitted this many times (each submission allows Dask's
 #: ``distributed.scheduler.allowed-failures`` worker deaths) before it is recorded as failed
 MAX_RESUBMITS = 3
+#: seconds the worker processes of a closed cluster get to end before SIGKILL
+CHILD_REAP_S = 5.0
 #: attempts at starting the LocalCluster (a worker killed during start-up fails the start)
 CLUSTER_START_ATTEMPTS = 3
 
@@ -336,6 +338,29 @@ def abandon_cluster(client, cluster, timeout: float = ABANDON_TIMEOUT_S) -> None
         time.sleep(0.1)
 
 
+def reap_children(pids: list[int], grace: float = CHILD_REAP_S) -> None:
+    """After our own cluster closed: no process of it outlives the sweep.
+
+    Its worker processes (``pids``) get ``grace`` seconds to end, then SIGKILL.  The
+    ``multiprocessing`` resource tracker that the spawn start of the workers launched would
+    otherwise end only after we exit (it waits for our end of its pipe), so a command that
+    returned still had a child in its process group; it is stopped here (it is started again
+    on demand by the next spawn)."""
+    import signal
+    from multiprocessing import resource_tracker
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline and not all(_pid_gone(p) for p in pids):
+        time.sleep(0.05)
+    for pid in pids:
+        if not _pid_gone(pid):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, signal.SIGKILL)
+    tracker = getattr(resource_tracker, "_resource_tracker", None)
+    with contextlib.suppress(Exception):  # a private API of the standard library: best effort
+        if tracker is not None and getattr(tracker, "_fd", None) is not None:
+            tracker._stop()
+
+
 def _bounded(fn, timeout: float, what: str):
     """``fn()`` in a daemon thread; its result, or RuntimeError when it takes over ``timeout``
     seconds (the thread is left behind)."""
@@ -546,9 +571,11 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
             rep.worker_restarts = watch.restarts
     finally:
         bar.close()
+        pids = _worker_pids(own_cluster) if own_cluster is not None else []
         if own_client is not None:
             own_client.close()
         if own_cluster is not None:
             own_cluster.close()
+            reap_children(pids)
     rep.wall_s = time.perf_counter() - t0
     return rep
