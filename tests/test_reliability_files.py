@@ -295,3 +295,41 @@ def test_write_error_names_the_file_not_its_temporary(tmp_path, readonly):
     with pytest.raises(OSError) as ei:
         write_text_atomic(readonly / "x.json", "{}")
     assert ei.value.filename == str(readonly / "x.json")
+
+
+# ------------------------------------------------ a refused run leaves its outputs as it found them
+def _tree(d):
+    """(size, mtime_ns) of every file under ``d``."""
+    return {str(p.relative_to(d)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def test_run_refused_for_its_frame_interval_leaves_no_trajectory(tmp_path, capsys):
+    """``edmd … --h5md out.h5md --frame-every 1e-9`` is refused once the run passes 100 frames
+    per collision per particle; before, its 101-frame out.h5md (622 kB) stayed on disk.  Now the
+    file the refused run made is gone: the folder is as before the command."""
+    from hybridshear.cli import main
+    before = _tree(tmp_path)
+    rc = main(["edmd", "--phi", "0.4", "--e-n", "0.7", "--n-particles", "32", "--equilibrate",
+               "0", "--produce", "5", "--n-blocks", "2", "--quiet", "--h5md",
+               str(tmp_path / "out.h5md"), "--frame-every", "1e-9"])
+    assert rc == 2 and "frame_every=1e-09 is invalid" in capsys.readouterr().err
+    assert _tree(tmp_path) == before
+
+
+def test_refused_resume_touches_no_output(tmp_path, capsys):
+    """A resume refused for another frame interval or another H5MD path (or a run refused for a
+    --json colliding with its checkpoint) creates and touches no file."""
+    from hybridshear.cli import main
+    ck, h5 = tmp_path / "a.ck", tmp_path / "a.h5md"
+    assert main(["edmd", "--phi", "0.4", "--e-n", "0.8", "--n-particles", "32", "--equilibrate",
+                 "0", "--produce", "4", "--n-blocks", "2", "--quiet", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1", "--h5md", str(h5), "--frame-every", "0.05"]) == 0
+    capsys.readouterr()
+    before = _tree(tmp_path)
+    for extra in (["--frame-every", "0.1"], ["--h5md", str(tmp_path / "b.h5md")],
+                  ["--json", str(ck)], ["--produce", "1"]):
+        rc = main(["edmd", "--resume", str(ck), "--quiet", *extra])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1, (extra, err)
+        assert _tree(tmp_path) == before, extra

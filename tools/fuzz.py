@@ -1007,6 +1007,7 @@ def run_case(case: Case, base: Path, fx: Path, wall_limit: float) -> dict[str, A
                            "tags": case.tags, "steps": [], "failures": []}
     killed = False
     for k, step in enumerate(case.steps):
+        pre = snapshot(case_dir)
         r = invoke(step, case, case_dir, k, wall_limit)
         res["steps"].append(r)
         errtext = (case_dir / r["stderr"]).read_text(errors="replace")
@@ -1024,6 +1025,15 @@ def run_case(case: Case, base: Path, fx: Path, wall_limit: float) -> dict[str, A
         if r["left_in_group"] and not (step.signal == "KILL" and r["rc"] == -9):
             res["failures"].append(f"step {k}: {r['left_in_group']} processes left running")
         r["outcome"] = outcome(r, case_dir)
+        if r["outcome"] == "refused":
+            # a refusal comes before any output is created or touched
+            post = snapshot(case_dir)
+            touched = sorted(p for p, v in post.items()
+                             if not re.fullmatch(r"step\d+\.(out|err)", p)
+                             and (p not in pre or (v[0] != stat.S_IFDIR and pre[p][2:] != v[2:])))
+            touched += sorted(p for p in pre if p not in post)
+            if touched:
+                res["failures"].append(f"step {k}: refused but wrote {touched[:5]}")
     after = snapshot(case_dir)
     res["failures"] += file_checks(case, case_dir, before, after, killed)
     bad = _specials_ok()
@@ -1110,10 +1120,11 @@ def summarise(results: list[dict[str, Any]], cases: list[Case], seed: int, n: in
         "over_wall_limit": sum(1 for s in steps if s["timed_out"]),
         "ok_docs_rejected": sum(1 for r in results for f in r["failures"] if "rejected" in f),
         "file_failures": sum(1 for r in results for f in r["failures"]
-                             if any(w in f for w in ("stray", "mode", "replaced"))),
+                             if any(w in f for w in ("stray", "mode", "replaced", "refused but wrote"))),
         "other_failures": sum(1 for r in results for f in r["failures"]
                               if not any(w in f for w in ("traceback", "over", "rejected",
-                                                          "stray", "mode", "replaced"))),
+                                                          "stray", "mode", "replaced",
+                                                          "refused but wrote"))),
         "max_wall_s": max((s["wall"] for s in steps), default=0),
         # how long an interrupted command took to end after SIGINT/SIGTERM (fork mode: the
         # command was running; subprocess mode may include the interpreter's start-up)

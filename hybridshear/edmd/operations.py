@@ -171,6 +171,9 @@ class H5MDFrames(Writer):
         self.path = Path(path)
         self.strain = float(strain)
         self.writer = None
+        self.created = False   # this run made the file (a fresh trajectory)
+        self.start_frames = 0  # frames the file had when this run took it over
+        self.refused = False   # this run was refused after the file was opened
 
     def attach(self, sim: "Simulation") -> None:
         from hybridshear.io.h5md import H5MDWriter
@@ -187,6 +190,8 @@ class H5MDFrames(Writer):
             raise SceneError(f"h5md={self.path} is invalid here: a trajectory starts with its run "
                              f"(t = 0), this run is at t = {sim.time:.6g} with no frames "
                              "written; allowed H5MD frames only from the start of a run")
+        self.created = not resuming
+        self.start_frames = sim.frames_written
         try:
             self.writer = H5MDWriter(self.path, sim.scene.n_particles, box=tuple(sim.box),
                                      shear_rate=sim.scene.shear_rate,
@@ -208,15 +213,34 @@ class H5MDFrames(Writer):
         sim.frames_written += 1
         cpp = 2.0 * sim.collisions / sim.scene.n_particles
         if sim.frames_written > MAX_FRAMES_PER_COLLISION * (1.0 + cpp):
+            self.refused = True
             raise SceneError(f"frame_every={self.strain:g} is invalid: {sim.frames_written} "
                              f"frames in {cpp:.3g} collisions per particle; allowed an interval "
                              f"giving at most {MAX_FRAMES_PER_COLLISION:g} frames per collision "
                              "per particle")
 
     def finish(self, sim: "Simulation", completed: bool) -> None:
-        if self.writer is not None:
+        """Close the file.  A refused run leaves the trajectory as it found it: a file it made
+        is removed, one it continued is cut back to its first frames; so is a fresh file with
+        no frame (another output refused before the start frame).  An interrupted run keeps its
+        frames (its checkpoint continues them)."""
+        if self.writer is None:
+            return
+        undo = self.refused or (not completed and self.created and sim.frames_written == 0)
+        try:
+            if undo and not self.created:
+                self.writer.truncate(self.start_frames)
+        finally:
             self.writer.close()
             self.writer = None
+        if undo and self.created:
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+        if undo:
+            sim.frames_written = self.start_frames
+            if self.created:
+                sim.outputs.pop("h5md", None)
+                sim.outputs.pop("frame_every", None)
 
 
 class Checkpoint(Writer):
