@@ -38,6 +38,13 @@ from hybridshear.theory.enskog import default_window
 DRIVES = ("none", "antidrag")
 #: the fields :class:`EDMDScene` adds to :class:`Scene` (written only when not at their default)
 DRIVE_FIELDS = ("drive", "drive_interval", "lambda_start", "lambda_window", "lambda_end")
+#: default blocks of a plain run's standard errors (hybridshear.scene.BaseScene's)
+N_BLOCKS_PLAIN = 20
+#: default blocks of a driven run's window.  Its rows are fixed by the λ/l0 clock (~150-175
+#: at φ 0.1, α 0.9, N 108), so 20 blocks are ~8 rows, at the decorrelation check's 5 g: 4 of 24
+#: good runs warned.  At 10 (~16 rows per block, median 2.8× the 5 g needed) 0 of the same 24
+#: (the same runs' windows re-blocked: the block count changes no trajectory).
+N_BLOCKS_DRIVEN = 10
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,9 @@ class EDMDScene(Scene):
         :func:`hybridshear.theory.enskog.default_window` (φ-dependent).
     """
 
+    n_blocks: int = _param(0, kind=int, lo=0, hi=10000,
+                           help=f"blocks for standard errors (0 = {N_BLOCKS_PLAIN}, or "
+                                f"{N_BLOCKS_DRIVEN} for a driven run)")
     drive: str = _param("none", kind=str, choices=DRIVES, help="energy input")
     drive_interval: float = _param(0.1, kind=float, lo=0.0, hi=10.0, lo_open=True,
                                    help="antidrag: collisions per particle between rescalings")
@@ -84,6 +94,11 @@ class EDMDScene(Scene):
 
     def _check(self) -> None:
         super()._check()
+        if self.n_blocks == 0:
+            object.__setattr__(self, "n_blocks", N_BLOCKS_DRIVEN if self.driven else N_BLOCKS_PLAIN)
+        if self.n_blocks < 2:
+            raise SceneError(f"n_blocks={self.n_blocks!r} is invalid: allowed an integer with "
+                             "2 <= n_blocks <= 10000 (or 0 for the default)")
         if not self.driven:
             defaults = {f.name: f.default for f in dataclasses.fields(self)}
             for k in DRIVE_FIELDS[1:]:

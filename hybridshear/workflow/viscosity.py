@@ -65,8 +65,10 @@ N_DSMC = 100_000
 
 def md_scene(alpha: float, phi: float, delta: float, seed: int, n: int = 500) -> EDMDScene:
     """One MD replica: driven (anti-drag) EDMD after an undriven melt of :data:`MELT`."""
+    # n_blocks 20: the protocol of the committed store (its keys); the replica mean's error
+    # comes from the scatter between replicas, not from each replica's blocks
     return EDMDScene(phi=phi, e_n=alpha, n_particles=n, drive="antidrag", drive_interval=delta,
-                     equilibrate=MELT, seed=seed)
+                     equilibrate=MELT, seed=seed, n_blocks=20)
 
 
 def md_scenes(alpha: float, phi: float, delta: float, replicas: int,
