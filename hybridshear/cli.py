@@ -119,8 +119,11 @@ def _json_to_stdout(ns: argparse.Namespace) -> bool:
 def main(argv: list[str] | None = None) -> int:
     """Run one command; its exit code (0 ok or warning, 1 run failure, 2 refused, 130/143
     interrupted by SIGINT/SIGTERM at any moment, 141 stdout closed)."""
-    with sigterm_raises(), interrupts_not_lost():
-        rc = _main(argv)
+    try:
+        with sigterm_raises(), interrupts_not_lost():
+            rc = _main(argv)
+    except KeyboardInterrupt as exc:  # arrived as the command ended (after its own handling)
+        rc = _interrupted(exc, None)
     if rc in (130, 143):
         clear_unhandled_interrupt_flag()
     return rc
