@@ -129,6 +129,19 @@ def main(argv: list[str] | None = None) -> int:
     return rc
 
 
+def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt an error was raised from, if any: Ctrl-C while a compiled extension module
+    initialises comes out as ``ImportError: initialization failed`` (seed 2027, case 1644:
+    scipy's HiGHS module, a traceback), its cause the KeyboardInterrupt."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def _interrupted(exc: KeyboardInterrupt, command: str | None) -> int:
     signum = getattr(exc, "signum", None)  # SIGTERM turned into an interrupt
     how = f" (signal {signum})" if signum else ""
@@ -144,6 +157,10 @@ def _main(argv: list[str] | None) -> int:
         return _quiet_broken_pipe() if _stdout_reader_gone() else 1
     except KeyboardInterrupt as exc:
         return _interrupted(exc, None)
+    except ImportError as exc:
+        if (ki := _interrupt_behind(exc)) is None:
+            raise
+        return _interrupted(ki, None)
     if not getattr(ns, "func", None):
         parser.print_help()
         return 2
@@ -181,6 +198,10 @@ def _main(argv: list[str] | None) -> int:
         return 1
     except KeyboardInterrupt as exc:
         return _interrupted(exc, ns.command)
+    except ImportError as exc:  # a module the command imports on first use
+        if (ki := _interrupt_behind(exc)) is None:
+            raise
+        return _interrupted(ki, ns.command)
 
 
 if __name__ == "__main__":

@@ -333,3 +333,20 @@ def test_refused_resume_touches_no_output(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1, (extra, err)
         assert _tree(tmp_path) == before, extra
+
+
+def test_resume_refused_by_its_trajectory_leaves_it_untouched(tmp_path, capsys):
+    """Seed 2027, case 1573: a run with --h5md interrupted, then ``--resume run.ck --tc-time
+    1e-6`` (the trajectory's scene has 1e-7): refused, exit 2, but the H5MD file had been opened
+    read-write to find that out, and was rewritten.  Now the checks read it read-only first."""
+    from hybridshear.cli import main
+    ck, h5 = tmp_path / "run.ck", tmp_path / "traj.h5md"
+    assert main(["edmd", "--phi", "0.3", "--e-n", "0.7", "--n-particles", "32", "--equilibrate",
+                 "0", "--produce", "4", "--n-blocks", "2", "--quiet", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1", "--h5md", str(h5), "--frame-every", "0.5"]) == 0
+    capsys.readouterr()
+    before = _tree(tmp_path)
+    rc = main(["edmd", "--resume", str(ck), "--quiet", "--tc-time", "1e-6"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "tc_time" in err[0], err
+    assert _tree(tmp_path) == before

@@ -380,3 +380,37 @@ def test_signal_at_any_moment_of_start_up_is_one_line(sig, code):
         if p.returncode != code or len(lines) != 1 or "interrupted" not in err or took > 3.0:
             bad.append((round(delay, 2), p.returncode, round(took, 2), lines[-3:]))
     assert not bad
+
+
+def test_interrupt_while_an_extension_module_initialises(monkeypatch, capsys):
+    """Seed 2027, case 1644: SIGINT 2.7 s into ``python -m hybridshear edmd …`` while scipy's
+    HiGHS extension module initialised: it reported ``ImportError: initialization failed``
+    (caused by the KeyboardInterrupt) and the command ended in a traceback, exit 1.  Now: one
+    line, exit 130."""
+    def interrupted_import():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise ImportError("initialization failed") from ki
+    monkeypatch.setattr(cli, "build_parser", interrupted_import)
+    assert cli.main(["theory", "eta"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "hybridshear: interrupted"
+
+
+def test_an_import_error_of_its_own_is_not_an_interrupt(monkeypatch):
+    def broken():
+        raise ImportError("initialization failed")
+    monkeypatch.setattr(cli, "build_parser", broken)
+    with pytest.raises(ImportError):
+        cli.main(["theory", "eta"])
+
+
+def test_run_theory_below_phi_min_is_one_line(capsys):
+    """Seed 2027, case 2429: ``run --method theory --phi -0.1 …``: the φ check built the
+    method's scene with e_t, which the theory scene does not have: TypeError traceback.  Now the
+    scene's own one-line refusal naming phi, exit 2."""
+    rc = cli.main(["run", "--method", "theory", "--phi", "-0.1", "--e-n", "0.01", "--observable",
+                   "pressure", "--max-cpu", "20", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "phi" in err[0], err

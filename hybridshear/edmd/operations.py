@@ -196,7 +196,8 @@ class H5MDFrames(Writer):
             self.writer = H5MDWriter(self.path, sim.scene.n_particles, box=tuple(sim.box),
                                      shear_rate=sim.scene.shear_rate,
                                      scene=sim.scene.to_dict(), diameter=1.0,
-                                     mode="a" if resuming else "w")
+                                     mode="a" if resuming else "w",
+                                     frames=sim.frames_written if resuming else None)
             if resuming:
                 self.writer.truncate(sim.frames_written)
         except (ValueError, OSError) as exc:

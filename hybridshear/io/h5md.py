@@ -130,8 +130,9 @@ class H5MDWriter:
     def __init__(self, path: str | Path, n_particles: int, box: tuple[float, float, float],
                  shear_rate: float, scene: dict[str, Any] | None = None,
                  diameter: float | np.ndarray = 1.0, *, mode: str = "w",
-                 flush_every: int = 1) -> None:
+                 flush_every: int = 1, frames: int | None = None) -> None:
         self.path = Path(path)
+        self._need_frames = frames
         self.n_particles = int(n_particles)
         self.box = np.asarray(box, dtype=np.float64).reshape(3)
         self.shear_rate = float(shear_rate)
@@ -196,11 +197,33 @@ class H5MDWriter:
                          chunks=chunks)
 
     def _open_existing(self) -> h5py.File:
+        # everything that can refuse the file is read first with the file read-only, so that a
+        # refused append leaves it untouched (an r+ open alone rewrites it)
         try:
+            with h5py.File(self.path, "r") as f:
+                self._check_existing(f)
             f = h5py.File(self.path, "r+")
         except OSError as exc:
             raise ValueError(f"H5MD file {self.path}: cannot be reopened for appending ({exc})") \
                 from None
+        try:
+            part = particles_group(f)
+            n_ok = int(part.attrs["n_frames"])
+            for g in self._elements(f):
+                for ds in ("step", "time", "value"):
+                    if g[ds].shape[0] != n_ok:
+                        g[ds].resize(n_ok, axis=0)  # drop a partly written frame
+            self._last_step = int(part["position/step"][n_ok - 1]) if n_ok else None
+            self._last_time = float(part["position/time"][n_ok - 1]) if n_ok else None
+        except (KeyError, TypeError) as exc:
+            f.close()
+            raise ValueError(f"H5MD file {self.path}: not a hybridshear H5MD trajectory "
+                             f"(missing {exc})") from None
+        f.flush()
+        return f
+
+    def _check_existing(self, f: h5py.File) -> None:
+        """ValueError unless ``f`` is a trajectory of this scene this writer can append to."""
         try:
             par = f["parameters/hybridshear"].attrs
             part = particles_group(f)
@@ -225,19 +248,14 @@ class H5MDWriter:
             n_ok = int(part.attrs["n_frames"])
             for g in self._elements(f):
                 for ds in ("step", "time", "value"):
-                    if g[ds].shape[0] != n_ok:
-                        g[ds].resize(n_ok, axis=0)  # drop a partly written frame
-            self._last_step = int(part["position/step"][n_ok - 1]) if n_ok else None
-            self._last_time = float(part["position/time"][n_ok - 1]) if n_ok else None
+                    if g[ds].shape[0] < n_ok:
+                        raise KeyError(f"{g.name}/{ds} shorter than n_frames")
         except (KeyError, TypeError) as exc:
-            f.close()
             raise ValueError(f"H5MD file {self.path}: not a hybridshear H5MD trajectory "
                              f"(missing {exc})") from None
-        except ValueError:
-            f.close()
-            raise
-        f.flush()
-        return f
+        if self._need_frames is not None and n_ok < self._need_frames:
+            raise ValueError(f"H5MD file {self.path}: has {n_ok} frames, fewer than the "
+                             f"{self._need_frames} the checkpoint expects; cannot resume into it")
 
     @staticmethod
     def _elements(f: h5py.File) -> list[h5py.Group]:

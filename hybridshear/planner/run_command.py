@@ -276,7 +276,10 @@ def main(ns: argparse.Namespace) -> int:
         coerce(TheoryScene.field("closure") if k == "closure" else run_fields()[k], v)
     asked = None if ns.method == AUTO else methods.get(ns.method)
     if asked is not None and ns.phi < asked.phi_min:  # the method's φ range first: its scene names it
-        asked.steady_scene_class(phi=ns.phi, e_n=ns.e_n, e_t=ns.e_t)
+        cls = asked.steady_scene_class  # (theory's scene has no e_t: only the fields it has)
+        have = {f.name for f in dataclasses.fields(cls)}
+        cls(**{k: v for k, v in (("phi", ns.phi), ("e_n", ns.e_n), ("e_t", ns.e_t))
+               if k in have})
     res = plan_with_model(ns.model, model, ns.phi, ns.e_n, ns.observable, ns.tolerance,
                           e_t=ns.e_t)
     method = res["choice"]["method"] if asked is None else ns.method
