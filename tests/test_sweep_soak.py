@@ -66,9 +66,10 @@ def test_sweep_survives_random_worker_kills(tmp_path):
             no_worker_since = no_worker_since or time.time()
             if time.time() - no_worker_since > 60:
                 p.kill()
-                p.communicate()
+                _, err = p.communicate()
                 pytest.fail(f"sweep alive with no worker for 60 s after {kills} kills; "
-                            f"{len(_results(store))} of 200 points stored")
+                            f"{len(_results(store))} of 200 points stored; the sweep's stderr "
+                            f"ended with:\n{err[-3000:]}")
             continue
         no_worker_since = None
         if ws:
