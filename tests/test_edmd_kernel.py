@@ -30,19 +30,36 @@ def test_bond_order_matches_scipy_spherical_harmonics():
 
 def test_heap_keeps_order_under_random_updates():
     rng = np.random.default_rng(1)
-    n = 257
-    key = rng.random(n)
-    heap = np.zeros(n, dtype=np.int64)
-    hpos = np.zeros(n, dtype=np.int64)
-    heap_build(heap, hpos, key)
-    assert heap_check(heap, key)
-    for _ in range(2000):
-        i = rng.integers(n)
-        key[i] = rng.random() if rng.random() < 0.9 else np.inf
-        heap_update(heap, hpos, key, i)
-        assert key[heap[0]] == key.min()
-    assert heap_check(heap, key)
-    assert np.all(heap[hpos] == np.arange(n))
+    for n in (1, 2, 5, 257):
+        key = rng.random(n)
+        heap = np.zeros(n, dtype=np.int32)
+        hpos = np.zeros(n, dtype=np.int32)
+        hkey = np.zeros(n)
+        heap_build(heap, hkey, hpos, key)
+        assert heap_check(heap, hkey, key)
+        for _ in range(2000):
+            i = rng.integers(n)
+            key[i] = rng.random() if rng.random() < 0.9 else np.inf
+            heap_update(heap, hkey, hpos, i, key[i])
+            assert key[heap[0]] == key.min()
+        assert heap_check(heap, hkey, key)
+        assert np.all(heap[hpos] == np.arange(n))
+
+
+def test_heap_pops_in_the_order_of_a_sort():
+    # popping and re-keying the top to +inf gives the keys in sorted order
+    rng = np.random.default_rng(4)
+    n = 1000
+    key = np.round(rng.exponential(1.0, n), 3)
+    heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
+    heap_build(heap, hkey, hpos, key)
+    popped = []
+    for _ in range(n):
+        i = heap[0]
+        popped.append(key[i])
+        key[i] = np.inf
+        heap_update(heap, hkey, hpos, i, np.inf)
+    assert popped == sorted(popped)
 
 
 def test_heap_build_order_is_the_heap_of_the_renumbered_particles():
@@ -50,14 +67,15 @@ def test_heap_build_order_is_the_heap_of_the_renumbered_particles():
     rng = np.random.default_rng(2)
     n = 300
     key = np.round(rng.random(n), 2)  # many ties
-    heap, hpos = np.zeros(n, np.int64), np.zeros(n, np.int64)
-    heap_build(heap, hpos, key)
+    heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
+    heap_build(heap, hkey, hpos, key)
     perm = rng.permutation(n)          # new index k holds original particle perm[k]
     inv = np.argsort(perm)
     from hybridshear.edmd.calendar import heap_build_order
-    h2, p2 = np.zeros(n, np.int64), np.zeros(n, np.int64)
-    heap_build_order(h2, p2, key[perm], inv)
+    h2, p2, k2 = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
+    heap_build_order(h2, k2, p2, key[perm], inv)
     assert np.array_equal(perm[h2], heap)
+    assert np.array_equal(k2, hkey)
     assert np.all(h2[p2] == np.arange(n))
 
 

@@ -58,18 +58,18 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int) -> dict:
 
 
 # ------------------------------------------------------------------------------ profile --
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict_every(reps, P, C, E, Q, order):
     """Full predictions (over the neighbour list) of every particle, in the (random) ``order``
     as in a run."""
     t = Q.clk[L.T_NOW]
     for _ in range(reps):
         for i in order:
-            K.predict(i, t, P.pos, P.vel, P.tp, P.tb, C.ctr, C.nbr, C.nn, E.ev_t, E.ev_kind,
-                      E.ev_j, E.ev_jc, P.count, Q.fp, Q.clk)
+            K.predict(i, t, P.hot, C.ctr, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc,
+                      P.count, Q.fp, Q.clk)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rebuild_every(P, C, T, Q, order):
     """A new shell and list for every particle, in ``order`` (as the shell exits do)."""
     t = Q.clk[L.T_NOW]
@@ -82,14 +82,14 @@ def _rebuild_every(P, C, T, Q, order):
     return ok
 
 
-@njit(cache=True)
-def _heap_churn(m, heap, hpos, key, scale, seed):
+@njit(cache=True, error_model="numpy")
+def _heap_churn(m, heap, hkey, hpos, key, scale, seed):
     """Pop-and-reschedule: the top's key moves on by an exponential time of mean ``scale``."""
     np.random.seed(seed)
     for _ in range(m):
         i = heap[0]
         key[i] += np.random.exponential(scale)
-        heap_update(heap, hpos, key, i)
+        heap_update(heap, hkey, hpos, i, key[i])
 
 
 def _cpu(fn, *args) -> tuple[float, object]:
@@ -131,14 +131,14 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order)
     t_reb /= n
     key = sim.s["ev_t"].copy()
-    heap, hpos = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
     finite = key[np.isfinite(key)]
     scale = float(np.mean(finite - finite.min())) * 2.0 if finite.size else 1.0
     key[~np.isfinite(key)] = finite.max() if finite.size else 0.0
-    heap_build(heap, hpos, key)
-    _heap_churn(10, heap, hpos, key, scale, 1)
+    heap_build(heap, hkey, hpos, key)
+    _heap_churn(10, heap, hkey, hpos, key, scale, 1)
     m = 20 * collisions
-    t_heap, _ = _cpu(_heap_churn, m, heap, hpos, key, scale, 2)
+    t_heap, _ = _cpu(_heap_churn, m, heap, hkey, hpos, key, scale, 2)
     t_heap /= m
     total = c_all / ncoll
     # full predictions: both partners, invalid events, and after every rebuild

@@ -1,9 +1,15 @@
-"""Event calendars holding one scheduled event per particle: an indexed binary min-heap and a
-calendar queue (the kernel's: O(1) per event whatever N).
+"""Event calendars holding one scheduled event per particle: an indexed 4-ary min-heap with the
+keys stored in the heap (the kernel's) and a calendar queue (O(1) per event whatever N; measured
+slower than the heap at N = 4000, kept with its test).
 
 Every particle always has exactly one entry (its earliest predicted event, possibly at +inf), so
 "pop" is "look at the top, process, re-key"; re-keying the heap is O(log N) (Smallenburg, EPJE 45, 22 (2022):
 one event per particle with invalidation by collision counters).
+
+Heap layout: slot s holds particle ``heap[s]`` with key ``hkey[s]`` (a copy of its event time),
+``hpos[i]`` is the slot of particle i; the children of slot s are 4s + 1 … 4s + 4.  A sift reads
+the keys of the four children from one contiguous run of ``hkey`` instead of chasing each child's
+particle number into the event times, and the tree is half as deep as a binary one.
 """
 from __future__ import annotations
 
@@ -12,82 +18,94 @@ import math
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def heap_build(heap, hpos, key):
-    """Build the heap over all particles from scratch (O(N))."""
-    n = heap.shape[0]
-    for i in range(n):
-        heap[i] = i
-        hpos[i] = i
-    for s in range(n // 2 - 1, -1, -1):
-        _sift_down(heap, hpos, key, s)
+#: children per heap node
+ARITY = 4
 
 
-@njit(cache=True)
-def heap_build_order(heap, hpos, key, order):
-    """Build the heap from scratch starting from the slots filled in ``order`` (the heap that
-    :func:`heap_build` makes for particles numbered in that order)."""
+@njit(cache=True, error_model="numpy")
+def heap_build_order(heap, hkey, hpos, key, order):
+    """Build the heap from scratch starting from the slots filled in ``order`` (particle
+    ``order[s]`` in slot s; ``key[i]`` the key of particle i).  The heap depends on the keys
+    taken in that order only, not on the particles' numbers."""
     n = heap.shape[0]
     for s in range(n):
         heap[s] = order[s]
+        hkey[s] = key[order[s]]
         hpos[order[s]] = s
-    for s in range(n // 2 - 1, -1, -1):
-        _sift_down(heap, hpos, key, s)
+    for s in range((n - 2) // ARITY, -1, -1):
+        _sift_down(heap, hkey, hpos, s, heap[s], hkey[s])
 
 
-@njit(cache=True)
-def _sift_up(heap, hpos, key, s):
-    p = heap[s]
-    kp = key[p]
+@njit(cache=True, error_model="numpy")
+def heap_build(heap, hkey, hpos, key):
+    """Build the heap over all particles from scratch (O(N)), particle i in slot i first."""
+    heap_build_order(heap, hkey, hpos, key, np.arange(heap.shape[0]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sift_up(heap, hkey, hpos, s, i, k):
+    """Move particle i with key k from slot s towards the root to its place."""
     while s > 0:
-        parent = (s - 1) >> 1
-        q = heap[parent]
-        if key[q] <= kp:
+        parent = (s - 1) // ARITY
+        kp = hkey[parent]
+        if kp <= k:
             break
+        q = heap[parent]
         heap[s] = q
+        hkey[s] = kp
         hpos[q] = s
         s = parent
-    heap[s] = p
-    hpos[p] = s
+    heap[s] = i
+    hkey[s] = k
+    hpos[i] = s
 
 
-@njit(cache=True)
-def _sift_down(heap, hpos, key, s):
+@njit(cache=True, error_model="numpy", inline="always")
+def _sift_down(heap, hkey, hpos, s, i, k):
+    """Move particle i with key k from slot s towards the leaves to its place (of equal
+    children the first is taken)."""
     n = heap.shape[0]
-    p = heap[s]
-    kp = key[p]
     while True:
-        c = 2 * s + 1
+        c = ARITY * s + 1
         if c >= n:
             break
-        if c + 1 < n and key[heap[c + 1]] < key[heap[c]]:
-            c += 1
-        q = heap[c]
-        if key[q] >= kp:
+        m = c
+        km = hkey[c]
+        for q in range(c + 1, min(c + ARITY, n)):
+            kq = hkey[q]
+            if kq < km:
+                km = kq
+                m = q
+        if km >= k:
             break
-        heap[s] = q
-        hpos[q] = s
-        s = c
-    heap[s] = p
-    hpos[p] = s
+        p = heap[m]
+        heap[s] = p
+        hkey[s] = km
+        hpos[p] = s
+        s = m
+    heap[s] = i
+    hkey[s] = k
+    hpos[i] = s
 
 
-@njit(cache=True)
-def heap_update(heap, hpos, key, i):
-    """Restore heap order after ``key[i]`` changed."""
+@njit(cache=True, error_model="numpy", inline="always")
+def heap_update(heap, hkey, hpos, i, k):
+    """Give particle i the key k and restore heap order."""
     s = hpos[i]
-    if s > 0 and key[heap[(s - 1) >> 1]] > key[i]:
-        _sift_up(heap, hpos, key, s)
+    if s > 0 and hkey[(s - 1) // ARITY] > k:
+        _sift_up(heap, hkey, hpos, s, i, k)
     else:
-        _sift_down(heap, hpos, key, s)
+        _sift_down(heap, hkey, hpos, s, i, k)
 
 
-def heap_check(heap: np.ndarray, key: np.ndarray) -> bool:
-    """True if the heap property holds (for tests)."""
+def heap_check(heap: np.ndarray, hkey: np.ndarray, key: np.ndarray) -> bool:
+    """True if the heap property holds and the stored keys are the particles' keys (for
+    tests)."""
     n = heap.shape[0]
+    if not np.array_equal(hkey, key[heap]):
+        return False
     for s in range(1, n):
-        if key[heap[(s - 1) // 2]] > key[heap[s]]:
+        if hkey[(s - 1) // ARITY] > hkey[s]:
             return False
     return True
 
@@ -103,12 +121,12 @@ CQ_BASE, CQ_WIDTH = 0, 1
 CQ_CUR, CQ_NB = 0, 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cq_index(t, cqf):
     return int(math.floor((t - cqf[CQ_BASE]) / cqf[CQ_WIDTH]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cq_insert(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
     t = key[i]
     nb = cqi[CQ_NB]
@@ -128,7 +146,7 @@ def cq_insert(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
     cq_bin[i] = b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cq_remove(i, cq_nxt, cq_prv, cq_bin, cq_head):
     p = cq_prv[i]
     q = cq_nxt[i]
@@ -140,14 +158,14 @@ def cq_remove(i, cq_nxt, cq_prv, cq_bin, cq_head):
         cq_prv[q] = p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cq_update(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
     """Move i to the bucket of its new ``key[i]``."""
     cq_remove(i, cq_nxt, cq_prv, cq_bin, cq_head)
     cq_insert(i, key, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cq_top(key, cq_nxt, cq_head, cqf, cqi):
     """The particle with the earliest event (ties: the first in its bucket's list); -1 when
     every event is at +inf."""
@@ -190,7 +208,7 @@ def cq_top(key, cq_nxt, cq_head, cqf, cqi):
             cqi[CQ_CUR] = cur + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cq_build(now, key, order, cq_nxt, cq_prv, cq_bin, cq_head, cqf, cqi):
     """Fill the queue from scratch (particles inserted in ``order``) with the bucket width set
     from the events ahead: about two events per bucket near now."""

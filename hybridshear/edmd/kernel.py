@@ -33,6 +33,7 @@ from hybridshear.edmd.layout import (
     D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_EXIT, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
     LX, LY, LZ, MEASURING, NBINS, NCX, NCY, NCZ, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
     SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
+    HOT_POS, HOT_TB, HOT_TP, HOT_VEL,
 )
 
 INF = np.inf
@@ -54,51 +55,59 @@ SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
-@njit(cache=True)
-def predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
+@njit(cache=True, error_model="numpy", inline="always")
+def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
-    is approaching collides now, never at a negative time), its shell exit or its list expiry."""
-    di = t - tp[i]
-    xi = pos[i, 0] + vel[i, 0] * di
-    yi = pos[i, 1] + vel[i, 1] * di
-    zi = pos[i, 2] + vel[i, 2] * di
-    vxi = vel[i, 0]
-    vyi = vel[i, 1]
-    vzi = vel[i, 2]
+    is approaching collides now, never at a negative time), its shell exit or its list expiry.
+
+    The partners are read from the hot rows (position, velocity, own time: one cache line each).
+    The root is computed for every partner and discarded afterwards when the pair recedes
+    (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less than the mispredicted
+    branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0 (collide now)."""
+    di = t - hot[i, HOT_TP]
+    vxi = hot[i, HOT_VEL]
+    vyi = hot[i, HOT_VEL + 1]
+    vzi = hot[i, HOT_VEL + 2]
+    xi = hot[i, HOT_POS] + vxi * di
+    yi = hot[i, HOT_POS + 1] + vyi * di
+    zi = hot[i, HOT_POS + 2] + vzi * di
     delta = NB.image_offset(t, fp, clk)
     best_t = INF
     best_j = -1
     for k in range(nn[i]):
         j = nbr[i, k]
-        dj = t - tp[j]
-        rx, ry, rz, vx, _ = NB.separation(pos[j, 0] + vel[j, 0] * dj - xi,
-                                          pos[j, 1] + vel[j, 1] * dj - yi,
-                                          pos[j, 2] + vel[j, 2] * dj - zi,
-                                          vel[j, 0] - vxi, delta, fp)
-        vy = vel[j, 1] - vyi
-        vz = vel[j, 2] - vzi
+        dj = t - hot[j, HOT_TP]
+        vxj = hot[j, HOT_VEL]
+        vyj = hot[j, HOT_VEL + 1]
+        vzj = hot[j, HOT_VEL + 2]
+        rx, ry, rz, vx, _ = NB.separation(hot[j, HOT_POS] + vxj * dj - xi,
+                                          hot[j, HOT_POS + 1] + vyj * dj - yi,
+                                          hot[j, HOT_POS + 2] + vzj * dj - zi,
+                                          vxj - vxi, delta, fp)
+        vy = vyj - vyi
+        vz = vzj - vzi
         b = rx * vx + ry * vy + rz * vz
-        if b < 0.0:
-            q = rx * rx + ry * ry + rz * rz - 1.0
-            if q <= 0.0:
-                tc = t
-            elif t + q / (-2.0 * b) >= best_t:
-                tc = INF  # the root is at least q/(−2b) away: cannot beat the best
-            else:
-                disc = b * b - (vx * vx + vy * vy + vz * vz) * q
-                tc = t + q / (-b + math.sqrt(disc)) if disc > 0.0 else INF
-            if tc < best_t:
-                best_t = tc
-                best_j = j
+        q = rx * rx + ry * ry + rz * rz - 1.0
+        disc = b * b - (vx * vx + vy * vy + vz * vz) * q
+        tc = t + max(q, 0.0) / (math.sqrt(max(disc, 0.0)) - b)
+        if b >= 0.0 or disc <= 0.0:
+            tc = INF
+        if tc < best_t:
+            best_t = tc
+            best_j = j
     # the shell moves with the flow at its centre's height
-    tx = NB.exit_time(xi - NB.centre_x(ctr, tb, i, t, fp), yi - ctr[i, 1], zi - ctr[i, 2],
+    tb = hot[i, HOT_TB]
+    cx = np.float64(ctr[i, 0])
+    if fp[GAMMA] > 0.0:
+        cx += fp[GAMMA] * np.float64(ctr[i, 1]) * (t - tb)
+    tx = NB.exit_time(xi - cx, yi - ctr[i, 1], zi - ctr[i, 2],
                       vxi - fp[GAMMA] * ctr[i, 1], vyi, vzi, t, fp)
     kind = EV_COLLISION
     if tx <= best_t:
         best_t = tx
         kind = EV_EXIT
-    th = tb[i] + fp[HORIZON]
+    th = tb + fp[HORIZON]
     if th < best_t:
         best_t = max(th, t)
         kind = EV_HORIZON
@@ -109,7 +118,7 @@ def predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, co
         ev_jc[i] = count[best_j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _fold(i, t, pos, vel, img, fp, clk):
     """Bring particle i (its state at time t = tp[i]) back into the primary box."""
     ly = fp[LY]
@@ -132,7 +141,7 @@ def _fold(i, t, pos, vel, img, fp, clk):
             img[i, a] += int(f)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
             cnt, fp, ip, clk, scratch):
     """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
@@ -142,7 +151,7 @@ def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr,
     return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def build_lists(t, P, C, T, Q):
     """Bring every particle to t, fold it into the box and build every shell and list from
     scratch (in the original particle order); a full list shrinks the shells (``fp[SKIN]``) and
@@ -165,7 +174,7 @@ def build_lists(t, P, C, T, Q):
 
 
 # ---------------------------------------------------------------------- accumulation --
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _flight_integrals(vx, vy, vz, y1, dt, gamma):
     """∫c_x, ∫c_x², over a flight of length dt starting at height y1 (c_x = v_x − γ̇ y)."""
     cx1 = vx - gamma * y1
@@ -175,7 +184,7 @@ def _flight_integrals(vx, vy, vz, y1, dt, gamma):
     return icx, icx2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
     dt = t2 - t1
@@ -232,7 +241,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
         bu += 1 if vy > 0.0 else -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     """Bring particle i's delayed state to time t, closing its flight in every accumulator."""
     dt = t - tp[i]
@@ -250,7 +259,7 @@ def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     tp[i] = t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def close_block(t, P, T, Q):
     """Account every particle's running flight up to t without touching the trajectory state
     (in the original particle order, so that the sums do not depend on the spatial order)."""
@@ -267,7 +276,7 @@ _Y6_NORM = np.array([math.sqrt(13.0 / (4.0 * math.pi) * math.factorial(6 - m)
                                / math.factorial(6 + m)) for m in range(7)])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _bond_order(kx, ky, kz, acc):
     """Add the bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane (eq. 3.2).
 
@@ -317,7 +326,7 @@ def _bond_order(kx, ky, kz, acc):
 
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof, cnt, diag,
              fp, ip, clk):
     advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
@@ -388,12 +397,12 @@ def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc,
 
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rebase(P, C, E, Q):
     """Shift all times so that now is 0, fold δ back into [0, L_x) (separations are taken to
     the nearest image) and put the centres in the cells of the new epoch."""
     pos, tp, tb, tacc, tlast = P.pos, P.tp, P.tb, P.tacc, P.tlast
-    ev_t = E.ev_t
+    ev_t, hkey = E.ev_t, E.hkey
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     t0 = clk[T_NOW]
     n = pos.shape[0]
@@ -403,6 +412,7 @@ def _rebase(P, C, E, Q):
         tacc[i] -= t0
         tlast[i] -= t0
         ev_t[i] -= t0
+        hkey[i] -= t0  # the same subtraction: the heap's keys stay equal to the events' times
     d = LE.offset(t0, fp, clk)
     lx = fp[LX]
     clk[DELTA0] = d - lx * math.floor(d / lx)
@@ -411,7 +421,7 @@ def _rebase(P, C, E, Q):
     NB.rekey(C.ctr, tb, C.head, C.nxt, fp, ip)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def predict_all(t, P, C, E, Q):
     """Predict every particle's event from time t and rebuild the heap (its shape as if the
     particles were in their original order, so that ties pop in the same order)."""
@@ -419,13 +429,12 @@ def predict_all(t, P, C, E, Q):
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
     for i in range(pos.shape[0]):
-        predict(i, t, pos, vel, tp, tb, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count,
-                fp, clk)
-    heap_build_order(E.heap, E.hpos, E.ev_t, original_order(P.label))
+        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+    heap_build_order(E.heap, E.hkey, E.hpos, E.ev_t, original_order(P.label))
 
 
 # ------------------------------------------------------------------------ spatial order --
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def original_order(label):
     """Current indices of the particles in their original order: order[label[i]] = i."""
     order = np.empty(label.shape[0], np.int64)
@@ -434,7 +443,7 @@ def original_order(label):
     return order
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _permute(a, perm):
     """a[k] ← a[perm[k]] along the first axis."""
     tmp = a.copy()
@@ -442,7 +451,7 @@ def _permute(a, perm):
         a[k] = tmp[perm[k]]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _remap(a, inv):
     """Index values a ← inv[a] (negative entries mean none and stay)."""
     for k in range(a.shape[0]):
@@ -452,7 +461,7 @@ def _remap(a, inv):
 
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def morton_cells(ip):
     """Cell ids in Morton (Z) order: the bits of (cx, cy, cz) interleaved, so that cells close in
     space are close in the order in all three directions."""
@@ -469,7 +478,7 @@ def morton_cells(ip):
     return np.argsort(code)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def resort(P, C, E, Q):
     """Renumber the particles in the Morton order of their centres' cells, so that neighbours in
     space are neighbours in memory as the run mixes them (the cost per event then stays flat in
@@ -522,7 +531,7 @@ def resort(P, C, E, Q):
     _remap(E.heap, inv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     """Process events until ``cnt[C_COLL]`` reaches ``max_coll``, ``cnt[C_EVENTS]`` reaches
     ``max_events`` (so that the caller regains control now and then) or the next event is later
@@ -534,7 +543,8 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
     ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
-    heap, hpos = E.heap, E.hpos
+    heap, hkey, hpos = E.heap, E.hkey, E.hpos
+    hot = P.hot
     acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
@@ -555,27 +565,23 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
-                        fp, clk)
-                heap_update(heap, hpos, ev_t, i)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                heap_update(heap, hkey, hpos, i, ev_t[i])
                 continue
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
-            predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
-                    clk)
-            heap_update(heap, hpos, ev_t, i)
-            predict(j, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp,
-                    clk)
-            heap_update(heap, hpos, ev_t, j)
+            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            heap_update(heap, hkey, hpos, i, ev_t[i])
+            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            heap_update(heap, hkey, hpos, j, ev_t[j])
             if cnt[C_STATUS] != 0:
                 break
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
                        acc, prof, cnt, fp, ip, clk, scratch):
-                predict(i, t, pos, vel, tp, tb, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
-                        fp, clk)
-                heap_update(heap, hpos, ev_t, i)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                heap_update(heap, hkey, hpos, i, ev_t[i])
             else:
                 # a list is full: smaller shells for everyone
                 cnt[C_GLOBAL] += 1
@@ -591,7 +597,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
 
 
 # -------------------------------------------------------------------------- read-out --
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def snapshot(t, P, Q, out_pos, out_vel, out_na, out_img, out_omg):
     """Positions (wrapped, Lees–Edwards applied), velocities, non-affine displacement, image
     counts and angular velocities of all particles at relative time t, in their original order
@@ -640,7 +646,7 @@ def snapshot(t, P, Q, out_pos, out_vel, out_na, out_img, out_omg):
 
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def min_distance(t, P, C, Q):
     """Smallest centre distance over all pairs at relative time t, among the pairs whose shell
     centres share or neighbour a cell (every pair closer than one diameter is one of them).
@@ -681,7 +687,7 @@ def min_distance(t, P, C, Q):
 
 
 # ----------------------------------------------------------------------- anti-drag drive --
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rescale_peculiar(t, gain, factor, P, T, Q):
     """Bring every particle to time t and rescale all peculiar velocities V = v − γ̇ y x̂ (y of the
     primary box, where the stored position lives) by one common factor, after removing their mean
@@ -731,7 +737,7 @@ def rescale_peculiar(t, gain, factor, P, T, Q):
     return 0.5 * k2 - k0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_driven(n_intervals, interval_coll, P, C, E, T, Q, drv):
     """``n_intervals`` anti-drag intervals: ``interval_coll`` collisions, then the rescaling that
     gives back exactly the energy dissipated in them (``acc[A_DE]`` grows during measurement),

@@ -72,17 +72,19 @@ def hot_views(s: dict) -> None:
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------
 from collections import namedtuple  # noqa: E402
 
-#: per-particle state: position at the particle's own time ``tp``, lab velocity, angular velocity,
+#: per-particle state: the hot rows (of which pos, vel, tp, tb are views), position at the particle's own time ``tp``, lab velocity, angular velocity,
 #: build time of its neighbour list ``tb``, start of its open accounting interval, non-affine
 #: displacement, last collision time, run of rapid collisions, collision counter (invalidates
 #: stale predictions), image counts, original number (the kernel keeps the particles in spatial
 #: order, :func:`~hybridshear.edmd.kernel.resort`)
-Particles = namedtuple("Particles", "pos vel omg tp tb tacc nonaff tlast rapid count img label")
+Particles = namedtuple("Particles",
+                       "hot pos vel omg tp tb tacc nonaff tlast rapid count img label")
 #: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
 #: singly linked lists), the lists (n, K) and their lengths
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
 #: one scheduled event per particle (time, kind, partner, partner's counter) and the heap
-Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc heap hpos")
+#: (particle and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`)
+Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc heap hkey hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")
 #: float and integer parameters, clock

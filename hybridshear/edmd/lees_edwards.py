@@ -24,19 +24,19 @@ from hybridshear.edmd.layout import DELTA0, GAMMA, LY, WX
 from hybridshear.lees_edwards import fold_y, unwrap_x  # noqa: F401 (the kernel uses LE.fold_y)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def offset(t, fp, clk):
     """x-shift δ of the image above at relative time t (not folded into [0, L_x))."""
     return clk[DELTA0] + fp[GAMMA] * fp[LY] * t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def image_velocity(cross, fp):
     """x-velocity of the image ``cross`` boxes above (±1: above/below, 0: none): cross γ̇ L_y."""
     return cross * fp[GAMMA] * fp[LY]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def first_column(cx, cross, delta, fp):
     """First of the five cell columns (unfolded) of the image layer ``cross`` = ±1 that can hold a
     neighbour of a particle in column cx: the layer is shifted by cross·δ, i.e. δ/w_x columns."""
@@ -46,7 +46,7 @@ def first_column(cx, cross, delta, fp):
     return int(math.floor(cx + s)) - 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cross_y(pos, vel, i, sgn, delta, fp):
     """Particle i left the box through the top (sgn = +1) or bottom (−1) and its y was moved by
     −sgn L_y: shift its x by −sgn δ and v_x by −sgn γ̇ L_y (the image it now represents)."""

@@ -39,7 +39,7 @@ LIST_TOL = 1e-7
 
 
 # ------------------------------------------------------------------------------ geometry --
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def separation(rx, ry, rz, vx, delta, fp):
     """Nearest image of a separation r = r_j − r_i (and relative v_x) with Lees–Edwards in y.
 
@@ -67,13 +67,13 @@ def separation(rx, ry, rz, vx, delta, fp):
     return rx, ry, rz, vx, cross
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def image_offset(t, fp, clk):
     """The Lees–Edwards offset δ(t) (0 without shear)."""
     return LE.offset(t, fp, clk) if fp[GAMMA] > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def centre_x(ctr, tb, i, t, fp):
     """x of particle i's shell centre at time t (it moves with the flow at its height)."""
     g = fp[GAMMA]
@@ -82,7 +82,7 @@ def centre_x(ctr, tb, i, t, fp):
     return np.float64(ctr[i, 0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def listed(ci0, ci1, ci2, cj0, cj1, cj2, delta, fp):
     """True when the pair of centres ci, cj (at the same time) belongs in the lists: they come
     within 1 + 2δ_s of each other within the next H as they drift apart at γ̇Δy in x."""
@@ -99,7 +99,7 @@ def listed(ci0, ci1, ci2, cj0, cj1, cj2, delta, fp):
     return rx * rx + ry * ry + rz * rz < r * r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def exit_time(px, py, pz, vx, vy, vz, t, fp):
     """When a particle at p from its centre (|p| < δ_s) moving with v relative to it leaves its
     shell."""
@@ -117,7 +117,7 @@ def exit_time(px, py, pz, vx, vy, vz, t, fp):
 
 
 # --------------------------------------------------------------------------------- cells --
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_of(x, c1, c2, fp, ip):
     """Cell of a centre with epoch x ``x`` (any real: folded) and height, depth c1, c2."""
     lx = fp[LX]
@@ -128,7 +128,7 @@ def cell_of(x, c1, c2, fp, ip):
     return cx, cy, cz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def epoch_x(ctr, tb, i, fp):
     """The x of i's centre at the start of the clock's epoch (t = 0): its cell coordinate."""
     g = fp[GAMMA]
@@ -137,18 +137,18 @@ def epoch_x(ctr, tb, i, fp):
     return np.float64(ctr[i, 0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_id(cx, cy, cz, ip):
     return (cx * ip[NCY] + cy) * ip[NCZ] + cz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_insert(i, c, head, nxt):
     nxt[i] = head[c]
     head[c] = i
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_remove(i, c, head, nxt):
     p = head[c]
     if p == i:
@@ -162,7 +162,7 @@ def cell_remove(i, c, head, nxt):
         p = q
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _wrap(c, n):
     if c < 0:
         return c + n, -1
@@ -171,7 +171,7 @@ def _wrap(c, n):
     return c, 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
     epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
@@ -206,7 +206,7 @@ def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
 
 
 # --------------------------------------------------------------------------------- lists --
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _unlist(i, j, nbr, nn):
     """Remove i from j's list (order of the rest kept but for the last entry, moved in)."""
     m = nn[j] - 1
@@ -217,7 +217,7 @@ def _unlist(i, j, nbr, nn):
             return
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
@@ -234,7 +234,7 @@ def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     """List i (centre built at t) against every centre in the cells (both sides), then put i
     in its cell."""
@@ -268,7 +268,7 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
     """Build every shell and list from scratch at time t (positions folded, at time t), the
     particles taken in ``order``.  Returns False when a list overflowed."""
@@ -286,7 +286,7 @@ def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rekey(ctr, tb, head, nxt, fp, ip):
     """Put every centre back in its cell (after the epoch changed: the cells key epoch x)."""
     head[:] = -1

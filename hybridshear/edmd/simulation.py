@@ -20,6 +20,7 @@ from hybridshear.collide import GUARD_CODES
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import operations as ops
+from hybridshear.edmd.calendar import heap_build_order
 from hybridshear.edmd.lattice import box_length, fcc_positions, initial_velocities
 from hybridshear.edmd.observables import block_values, combine_blocks, profiles
 from hybridshear.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -48,8 +49,8 @@ EVENT_STEP = (50_000, 2_000, 20_000_000)
 RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc_time", "v0")
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
-         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hpos",
-         "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
+         "hpos", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
@@ -67,10 +68,10 @@ class MemoryRefused(SceneError):
 
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
-#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t (8 bytes), img (n×3
-#: int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
+#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t, hkey (8 bytes), img
+#: (n×3 int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
 #: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
+STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 4 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
 def list_geometry(length: float, n: int) -> tuple[float, int]:
@@ -224,7 +225,7 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
     arrays["ip"] = ip
     arrays["fp"] = fresh["fp"].copy()
     for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap",
-              "hpos"):
+              "hkey", "hpos"):
         arrays[k] = fresh[k].copy()
 
 
@@ -339,6 +340,7 @@ class Simulation:
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
         s["heap"] = np.zeros(n, dtype=np.int32)
+        s["hkey"] = np.full(n, np.inf)
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
@@ -929,6 +931,11 @@ class Simulation:
         cell_engine = "nbr" not in arrays and "cc" in arrays
         if cell_engine:
             _from_cell_engine(arrays, cls(saved).s, path)
+        # a checkpoint of the binary heap (before the keys were kept in the heap): the same
+        # events, the heap rebuilt below (events of equal times may then pop in another order)
+        old_heap = "hkey" not in arrays and "ev_t" in arrays and "heap" in arrays
+        if old_heap:
+            arrays["hkey"] = np.full(np.shape(arrays["ev_t"]), np.inf)
         missing = [k for k in STATE if k not in arrays]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
@@ -978,6 +985,10 @@ class Simulation:
                 raise CheckpointError(f"checkpoint {path}: the neighbour lists cannot hold "
                                       "this state")
             self._predict_all()
+        elif old_heap:
+            e = self.s
+            heap_build_order(e["heap"], e["hkey"], e["hpos"], e["ev_t"],
+                             K.original_order(e["label"]))
         self.status = "ok"
         self.reason = None
         outputs = header.get("outputs")
