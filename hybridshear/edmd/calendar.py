@@ -42,7 +42,7 @@ def heap_build(heap, hkey, hpos, key):
     heap_build_order(heap, hkey, hpos, key, np.arange(heap.shape[0]))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _sift_up(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the root to its place."""
     while s > 0:
@@ -60,7 +60,7 @@ def _sift_up(heap, hkey, hpos, s, i, k):
     hpos[i] = s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _sift_down(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the leaves to its place (of equal
     children the first is taken)."""
@@ -88,7 +88,7 @@ def _sift_down(heap, hkey, hpos, s, i, k):
     hpos[i] = s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def heap_update(heap, hkey, hpos, i, k):
     """Give particle i the key k and restore heap order."""
     s = hpos[i]

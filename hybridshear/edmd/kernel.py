@@ -55,7 +55,7 @@ SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
@@ -118,7 +118,7 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
         ev_jc[i] = count[best_j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _fold(i, t, pos, vel, img, fp, clk):
     """Bring particle i (its state at time t = tp[i]) back into the primary box."""
     ly = fp[LY]
@@ -141,7 +141,7 @@ def _fold(i, t, pos, vel, img, fp, clk):
             img[i, a] += int(f)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
             cnt, fp, ip, clk, scratch):
     """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
@@ -184,7 +184,7 @@ def _flight_integrals(vx, vy, vz, y1, dt, gamma):
     return icx, icx2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
     dt = t2 - t1
@@ -241,7 +241,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
         bu += 1 if vy > 0.0 else -1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     """Bring particle i's delayed state to time t, closing its flight in every accumulator."""
     dt = t - tp[i]
@@ -276,7 +276,7 @@ _Y6_NORM = np.array([math.sqrt(13.0 / (4.0 * math.pi) * math.factorial(6 - m)
                                / math.factorial(6 + m)) for m in range(7)])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _bond_order(kx, ky, kz, acc):
     """Add the bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane (eq. 3.2).
 
@@ -326,7 +326,7 @@ def _bond_order(kx, ky, kz, acc):
 
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof, cnt, diag,
              fp, ip, clk):
     advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
@@ -531,33 +531,31 @@ def resort(P, C, E, Q):
     _remap(E.heap, inv)
 
 
-@njit(cache=True, error_model="numpy")
-def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
-    """Process events until ``cnt[C_COLL]`` reaches ``max_coll``, ``cnt[C_EVENTS]`` reaches
-    ``max_events`` (so that the caller regains control now and then) or the next event is later
-    than the absolute time ``t_stop_abs`` (then the clock is set to it).  Returns the status code.
+#: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
+#: rebuilt with smaller shells), the clock is due to be rebased
+LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 
-    The containers are unpacked once here: the per-event helpers take plain arrays (passing the
-    containers down costs ~20 % per event)."""
-    pos, vel, omg, tp, tb, tacc, nonaff = P.pos, P.vel, P.omg, P.tp, P.tb, P.tacc, P.nonaff
-    tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
-    ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
-    ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
-    heap, hkey, hpos = E.heap, E.hkey, E.hpos
-    hot = P.hot
-    acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
-    fp, ip, clk = Q.fp, Q.ip, Q.clk
-    scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
+                rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
+                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch):
+    """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
+    that needs the whole state (a full list, a rebase).
+
+    Compiled without Numba's reference counting (``_nrt=False``: nothing here allocates), so
+    that the helpers called per event do not count references to their array arguments: those
+    atomic increments took a fifth of the run time."""
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
         i = heap[0]
         t = ev_t[i]
         if t + clk[T_OFFSET] > t_stop_abs:
             clk[T_NOW] = t_stop_abs - clk[T_OFFSET]
-            break
+            return LOOP_STOP
         if not (t < INF):
             cnt[C_STATUS] = ST_NAN
             cnt[C_BAD] = i
-            break
+            return LOOP_STOP
         clk[T_NOW] = t
         cnt[C_EVENTS] += 1
         kind = ev_kind[i]
@@ -575,7 +573,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
             predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
             heap_update(heap, hkey, hpos, j, ev_t[j])
             if cnt[C_STATUS] != 0:
-                break
+                return LOOP_STOP
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
@@ -583,12 +581,37 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
             else:
-                # a list is full: smaller shells for everyone
-                cnt[C_GLOBAL] += 1
-                fp[SKIN] *= SKIN_SHRINK
-                if not build_lists(t, P, C, T, Q):
-                    break
-                predict_all(t, P, C, E, Q)
+                return LOOP_LISTFULL
+        if t > fp[REBASE]:
+            return LOOP_REBASE
+    return LOOP_STOP
+
+
+@njit(cache=True, error_model="numpy")
+def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
+    """Process events until ``cnt[C_COLL]`` reaches ``max_coll``, ``cnt[C_EVENTS]`` reaches
+    ``max_events`` (so that the caller regains control now and then) or the next event is later
+    than the absolute time ``t_stop_abs`` (then the clock is set to it).  Returns the status code.
+
+    The containers are unpacked once here: the per-event helpers take plain arrays (passing the
+    containers down costs ~20 % per event)."""
+    cnt, fp, clk = T.cnt, Q.fp, Q.clk
+    scratch = np.empty(9 * max(Q.ip[NCX], 3), np.int64)
+    while True:
+        why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
+                          P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
+                          C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
+                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch)
+        if why == LOOP_STOP:
+            break
+        t = clk[T_NOW]
+        if why == LOOP_LISTFULL:
+            # a list is full: smaller shells for everyone
+            cnt[C_GLOBAL] += 1
+            fp[SKIN] *= SKIN_SHRINK
+            if not build_lists(t, P, C, T, Q):
+                break
+            predict_all(t, P, C, E, Q)
         if t > fp[REBASE]:
             cnt[C_REBASE] += 1
             _rebase(P, C, E, Q)

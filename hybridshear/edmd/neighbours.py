@@ -142,13 +142,13 @@ def cell_id(cx, cy, cz, ip):
     return (cx * ip[NCY] + cy) * ip[NCZ] + cz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def cell_insert(i, c, head, nxt):
     nxt[i] = head[c]
     head[c] = i
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def cell_remove(i, c, head, nxt):
     p = head[c]
     if p == i:
@@ -171,7 +171,7 @@ def _wrap(c, n):
     return c, 0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
     epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
@@ -217,7 +217,7 @@ def _unlist(i, j, nbr, nn):
             return
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
@@ -234,7 +234,7 @@ def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     """List i (centre built at t) against every centre in the cells (both sides), then put i
     in its cell."""
