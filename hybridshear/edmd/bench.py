@@ -58,7 +58,7 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int) -> dict:
 
 
 # ------------------------------------------------------------------------------ profile --
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _predict_every(reps, P, C, E, Q, order):
     """Full predictions (over the neighbour list) of every particle, in the (random) ``order``
     as in a run."""
@@ -69,11 +69,10 @@ def _predict_every(reps, P, C, E, Q, order):
                       P.count, Q.fp, Q.clk)
 
 
-@njit(cache=True, error_model="numpy")
-def _rebuild_every(P, C, T, Q, order):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _rebuild_every(P, C, T, Q, order, scratch):
     """A new shell and list for every particle, in ``order`` (as the shell exits do)."""
     t = Q.clk[L.T_NOW]
-    scratch = np.empty(9 * max(Q.ip[L.NCX], 3), np.int64)
     ok = True
     for i in order:
         ok &= K.rebuild(i, t, P.pos, P.vel, P.omg, P.tp, P.tb, P.tacc, P.nonaff, P.img, C.ctr,
@@ -82,7 +81,7 @@ def _rebuild_every(P, C, T, Q, order):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _heap_churn(m, heap, hkey, hpos, key, scale, seed):
     """Pop-and-reschedule: the top's key moves on by an exponential time of mean ``scale``."""
     np.random.seed(seed)
@@ -100,8 +99,9 @@ def _cpu(fn, *args) -> tuple[float, object]:
 
 def profile(scene: Scene, warm: float, collisions: int) -> dict:
     """Where a collision's time goes: full predictions, list rebuilds and heap updates timed
-    alone on copies of a warmed-up state, weighted by the event counts of a timed stretch; the
-    rest (collision dynamics, accounting, loop) is the difference."""
+    alone on copies of a warmed-up state (compiled as the event loop is, without reference
+    counting), weighted by the event counts of a timed stretch; the rest (collision dynamics,
+    accounting, loop) is the difference."""
     sim = Simulation(scene)
     sim.advance_collisions(int(warm * scene.n_particles / 2))
     cnt = sim.s["cnt"]
@@ -125,10 +125,11 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     _predict_every(1, kp, kc, ke, kq, order)  # compile
     t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order)
     t_pred /= reps * n
+    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
     kp, kc, ke, kt, kq = fresh()
-    _rebuild_every(kp, kc, kt, kq, order[:10])  # compile
+    _rebuild_every(kp, kc, kt, kq, order[:10], scratch)  # compile
     kp, kc, ke, kt, kq = fresh()
-    t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order)
+    t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch)
     t_reb /= n
     key = sim.s["ev_t"].copy()
     heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)

@@ -15,6 +15,10 @@ State is held in named containers of arrays (:mod:`hybridshear.edmd.layout`: ``P
 
 Kinetic stress is integrated exactly over each free flight: along a flight c_x(t) = v_x − γ̇ y(t)
 changes linearly, c_y and c_z are constant.
+
+Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
+checks catch, instead of a test before every division), and the per-event loop
+(:func:`_event_loop`) runs without Numba's reference counting.
 """
 from __future__ import annotations
 

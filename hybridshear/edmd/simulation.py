@@ -54,8 +54,11 @@ STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "labe
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
-#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s)
+#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s) under shear,
+#: and without (fewer rebuilds pay for the longer lists only there: one-process interleaved runs
+#: at N = 4000 gave 1.06-1.14x elastic and 0.96-1.01x sheared for 0.25 against 0.2)
 SKIN = 0.2
+SKIN_EQUILIBRIUM = 0.25
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
 #: the clock is rebased (all times shifted to 0, the centres put in the cells of the new epoch)
@@ -74,14 +77,16 @@ class MemoryRefused(SceneError):
 STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 4 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
-def list_geometry(length: float, n: int) -> tuple[float, int]:
+def list_geometry(length: float, n: int, sheared: bool = True) -> tuple[float, int]:
     """Shell radius and centre cells per side of a box of edge ``length`` with ``n`` particles.
 
     Separations are taken to the nearest image, so a listed pair must stay closer than half a
     box, (1 + 4δ_s)(1 + LIST_STRAIN) < L/2; the cells are at least 1 + 2δ_s wide, three or more
     per side (else one cell holds every particle), at most ``MAX_CELLS_PER_PARTICLE`` per particle.
+    The shell radius is ``SKIN`` for a ``sheared`` box, ``SKIN_EQUILIBRIUM`` otherwise.
     """
-    skin = min(SKIN, 0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
+    skin = min(SKIN if sheared else SKIN_EQUILIBRIUM,
+               0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
     ncell = int(math.floor(length / (1.0 + 2.0 * skin + 1e-6)))
     ncell = min(ncell, max(3, int((MAX_CELLS_PER_PARTICLE * n) ** (1.0 / 3.0))))
     return skin, (ncell if ncell >= 3 else 1)
@@ -111,7 +116,8 @@ def memory_estimate(scene: Scene, h5md: bool = True) -> int:
     per = STATE_BYTES_PER_PARTICLE + SNAPSHOT_BYTES_PER_PARTICLE + START_BYTES_PER_PARTICLE
     if h5md:
         per += H5MD_BYTES_PER_PARTICLE
-    return int(per * n + 4 * list_geometry(box_length(scene), scene.n_particles)[1] ** 3)
+    ncell = list_geometry(box_length(scene), n, scene.shear_rate > 0)[1]
+    return int(per * n + 4 * ncell ** 3)
 
 
 def available_memory() -> int | None:
@@ -292,7 +298,7 @@ class Simulation:
         fp[L.EN] = scene.e_n
         fp[L.ET] = scene.e_t
         fp[L.INERTIA] = scene.inertia
-        skin, ngrid = list_geometry(length, n)
+        skin, ngrid = list_geometry(length, n, scene.shear_rate > 0)
         fp[L.WX:L.WZ + 1] = self.box / ngrid
         fp[L.SKIN] = skin
         # tc_time is in 1/γ̇ and v0 in γ̇d (Scene): the kernels work in absolute time
