@@ -82,6 +82,42 @@ def test_checkpoint_resume_bit_identical(tmp_path, e_t):
     assert doc["diagnostics"]["time"] == ref["diagnostics"]["time"]
 
 
+def test_checkpoint_of_the_binary_heap_resumes(tmp_path):
+    """A checkpoint of the binary-heap layout (no ``hkey``; its heap a binary heap of the event
+    times): the same events, the heap rebuilt on load; the run then continues as the
+    checkpoint of this layout does (the events have distinct times mid-run)."""
+    from hybridshear.edmd.calendar import heap_check
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    scene = _scene(e_t=1.0)
+    ck = tmp_path / "run.ck"
+    first = Simulation(scene)
+    first.run(checkpoint=ck, checkpoint_every=5, progress=False,
+              stop_after=first.plan.blocks[1] + 777)
+    header, arrays = load_checkpoint(ck, "edmd")
+    header = {k: v for k, v in header.items() if k not in ("format", "method")}
+    arrays = {k: v for k, v in arrays.items() if k != "hkey"}
+    ev_t = arrays["ev_t"]
+    import heapq
+    entries = [(float(t), i) for i, t in enumerate(ev_t)]
+    heapq.heapify(entries)  # a binary min-heap (not in general a 4-ary one)
+    binary = np.array([i for _, i in entries], dtype=np.int32)
+    keys = ev_t[binary]
+    assert not all(keys[(s - 1) // 4] <= keys[s] for s in range(1, keys.size))
+    arrays["heap"] = binary
+    hpos = np.empty_like(binary)
+    hpos[binary] = np.arange(binary.size, dtype=np.int32)
+    arrays["hpos"] = hpos
+    old = tmp_path / "binary_heap.ck"
+    save_checkpoint(old, "edmd", header, arrays)
+    a = Simulation.from_checkpoint(old)
+    assert heap_check(a.s["heap"], a.s["hkey"], a.s["ev_t"])
+    assert np.array_equal(a.s["heap"][a.s["hpos"]], np.arange(scene.n_particles))
+    b = Simulation.from_checkpoint(ck)
+    da, db = a.run(progress=False), b.run(progress=False)
+    assert da["status"] == db["status"]  # (the checks judge both the same way)
+    assert da["observables"] == db["observables"]
+
+
 def test_overlapping_start_refused():
     sc = _scene()
     sim = Simulation(sc)
