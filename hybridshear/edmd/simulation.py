@@ -20,6 +20,7 @@ from hybridshear.collide import GUARD_CODES
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import operations as ops
+from hybridshear.edmd.calendar import heap_build_order
 from hybridshear.edmd.lattice import box_length, fcc_positions, initial_velocities
 from hybridshear.edmd.observables import block_values, combine_blocks, profiles
 from hybridshear.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -48,13 +49,16 @@ EVENT_STEP = (50_000, 2_000, 20_000_000)
 RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc_time", "v0")
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
-         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hpos",
-         "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
+         "hpos", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
-#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s)
+#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s) under shear,
+#: and without (fewer rebuilds pay for the longer lists only there: one-process interleaved runs
+#: at N = 4000 gave 1.06-1.14x elastic and 0.96-1.01x sheared for 0.25 against 0.2)
 SKIN = 0.2
+SKIN_EQUILIBRIUM = 0.25
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
 #: the clock is rebased (all times shifted to 0, the centres put in the cells of the new epoch)
@@ -67,20 +71,22 @@ class MemoryRefused(SceneError):
 
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
-#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t (8 bytes), img (n×3
-#: int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
+#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t, hkey (8 bytes), img
+#: (n×3 int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
 #: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
+STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 4 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
-def list_geometry(length: float, n: int) -> tuple[float, int]:
+def list_geometry(length: float, n: int, sheared: bool = True) -> tuple[float, int]:
     """Shell radius and centre cells per side of a box of edge ``length`` with ``n`` particles.
 
     Separations are taken to the nearest image, so a listed pair must stay closer than half a
     box, (1 + 4δ_s)(1 + LIST_STRAIN) < L/2; the cells are at least 1 + 2δ_s wide, three or more
     per side (else one cell holds every particle), at most ``MAX_CELLS_PER_PARTICLE`` per particle.
+    The shell radius is ``SKIN`` for a ``sheared`` box, ``SKIN_EQUILIBRIUM`` otherwise.
     """
-    skin = min(SKIN, 0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
+    skin = min(SKIN if sheared else SKIN_EQUILIBRIUM,
+               0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
     ncell = int(math.floor(length / (1.0 + 2.0 * skin + 1e-6)))
     ncell = min(ncell, max(3, int((MAX_CELLS_PER_PARTICLE * n) ** (1.0 / 3.0))))
     return skin, (ncell if ncell >= 3 else 1)
@@ -110,7 +116,8 @@ def memory_estimate(scene: Scene, h5md: bool = True) -> int:
     per = STATE_BYTES_PER_PARTICLE + SNAPSHOT_BYTES_PER_PARTICLE + START_BYTES_PER_PARTICLE
     if h5md:
         per += H5MD_BYTES_PER_PARTICLE
-    return int(per * n + 4 * list_geometry(box_length(scene), scene.n_particles)[1] ** 3)
+    ncell = list_geometry(box_length(scene), n, scene.shear_rate > 0)[1]
+    return int(per * n + 4 * ncell ** 3)
 
 
 def available_memory() -> int | None:
@@ -224,7 +231,7 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
     arrays["ip"] = ip
     arrays["fp"] = fresh["fp"].copy()
     for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap",
-              "hpos"):
+              "hkey", "hpos"):
         arrays[k] = fresh[k].copy()
 
 
@@ -291,7 +298,7 @@ class Simulation:
         fp[L.EN] = scene.e_n
         fp[L.ET] = scene.e_t
         fp[L.INERTIA] = scene.inertia
-        skin, ngrid = list_geometry(length, n)
+        skin, ngrid = list_geometry(length, n, scene.shear_rate > 0)
         fp[L.WX:L.WZ + 1] = self.box / ngrid
         fp[L.SKIN] = skin
         # tc_time is in 1/γ̇ and v0 in γ̇d (Scene): the kernels work in absolute time
@@ -339,6 +346,7 @@ class Simulation:
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
         s["heap"] = np.zeros(n, dtype=np.int32)
+        s["hkey"] = np.full(n, np.inf)
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
@@ -929,6 +937,11 @@ class Simulation:
         cell_engine = "nbr" not in arrays and "cc" in arrays
         if cell_engine:
             _from_cell_engine(arrays, cls(saved).s, path)
+        # a checkpoint of the binary heap (before the keys were kept in the heap): the same
+        # events, the heap rebuilt below (events of equal times may then pop in another order)
+        old_heap = "hkey" not in arrays and "ev_t" in arrays and "heap" in arrays
+        if old_heap:
+            arrays["hkey"] = np.full(np.shape(arrays["ev_t"]), np.inf)
         missing = [k for k in STATE if k not in arrays]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
@@ -978,6 +991,10 @@ class Simulation:
                 raise CheckpointError(f"checkpoint {path}: the neighbour lists cannot hold "
                                       "this state")
             self._predict_all()
+        elif old_heap:
+            e = self.s
+            heap_build_order(e["heap"], e["hkey"], e["hpos"], e["ev_t"],
+                             K.original_order(e["label"]))
         self.status = "ok"
         self.reason = None
         outputs = header.get("outputs")
