@@ -225,7 +225,7 @@ def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
         out[d, 2] = src[p, 2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
                 lcoef):
     """One step of group g, in cache: the pending drive correction and the two half-streams of its
@@ -324,13 +324,12 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         kz = 1.0 - 2.0 * ss
         # g = V_i − V_j − σ a σ̂_y x̂; accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
         x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-        if x <= 0.0:
+        # one branch for both tests (u < 1, so x > w_max passes the second)
+        if (x <= 0.0) | (u * wg > x):
             continue
         if x > wg:
             wg = x
             over += 1
-        elif u * wg > x:
-            continue
         b = bcoef * x
         jx = b * kx
         jy = b * ky
@@ -364,6 +363,53 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     gsum[g, 10] = wg
 
 
+@njit(cache=True, inline="always")
+def _offsets(cnt, gstart):
+    """Destination offsets of the counting sort, group-major with the chunks in order; the
+    group starts into ``gstart``."""
+    n_groups = cnt.shape[1]
+    o = 0
+    for g in range(n_groups):
+        gstart[g] = o
+        for c in range(cnt.shape[0]):
+            k = cnt[c, g]
+            cnt[c, g] = o
+            o += k
+    gstart[n_groups] = o
+
+
+# The passes of a step, over chunks or groups: in parallel (prange) from PARALLEL_MIN particles,
+# serially below, where a plain build is also faster than the serial path of a parallel one.
+@njit(cache=True, parallel=True)
+def _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart):
+    for c in prange(cnt.shape[0]):
+        _chunk_count(c, nn, seed, u_g, cnt)
+    _offsets(cnt, gstart)
+    for c in prange(cnt.shape[0]):
+        _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+
+
+@njit(cache=True)
+def _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart):
+    for c in range(cnt.shape[0]):
+        _chunk_count(c, nn, seed, u_g, cnt)
+    _offsets(cnt, gstart)
+    for c in range(cnt.shape[0]):
+        _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+
+
+@njit(cache=True, parallel=True)
+def _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv):
+    for g in prange(gsum.shape[0]):
+        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+
+
+@njit(cache=True)
+def _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv):
+    for g in range(gsum.shape[0]):
+        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+
+
 def workspace(n: int) -> tuple:
     """Scratch arrays of :func:`run_steps` for ``n`` particles: the buffer the counting sort
     writes into, the chunk × group counts, the group starts and the per-group sums."""
@@ -373,7 +419,7 @@ def workspace(n: int) -> tuple:
             np.zeros((g, _GS)))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def run_steps(v, n_steps, state, prm, acc, rng, work):
     """Advance the DSMC by ``n_steps`` time steps, adding step averages into ``acc``.
 
@@ -446,6 +492,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     if n_groups == 1:
         gstart[0] = 0
         gstart[1] = nn
+    tot = np.zeros(_GS)
     for _step in range(n_steps):
         seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
@@ -456,25 +503,9 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         inp = v
         if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
             if par:
-                for c in prange(n_chunks):
-                    _chunk_count(c, nn, seed, u_g, cnt)
+                _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart)
             else:
-                for c in range(n_chunks):
-                    _chunk_count(c, nn, seed, u_g, cnt)
-            o = 0
-            for g in range(n_groups):
-                gstart[g] = o
-                for c in range(n_chunks):
-                    k = cnt[c, g]
-                    cnt[c, g] = o
-                    o += k
-            gstart[n_groups] = o
-            if par:
-                for c in prange(n_chunks):
-                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
-            else:
-                for c in range(n_chunks):
-                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+                _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart)
             inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
@@ -482,55 +513,23 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         rem = mreal - m
         # --- per group, in cache: pending drive correction, streaming in two halves with the
         # kinetic sampling between, collisions (back into v) ---------------------------------------
+        drv = (scale, shx, shy, shz, h, wmax, a, bcoef, lcoef)
         if par:
-            for g in prange(n_groups):
-                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
-                            a, bcoef, lcoef)
+            _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv)
         else:
-            for g in range(n_groups):
-                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
-                            a, bcoef, lcoef)
-        sxx = 0.0
-        syy = 0.0
-        szz = 0.0
-        sxy = 0.0
-        sxz = 0.0
-        syz = 0.0
-        s4 = 0.0
-        mx = 0.0
-        my = 0.0
-        mz = 0.0
-        cxx = 0.0
-        cyy = 0.0
-        czz = 0.0
-        cxy = 0.0
-        cxz = 0.0
-        cyz = 0.0
-        eloss = 0.0
-        dk = 0.0
-        ncoll = 0.0
+            _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv)
+        # the group sums in group order (whatever the thread count); column 10 is a maximum
+        tot[:] = 0.0
         for g in range(n_groups):
-            cxx += gsum[g, 0]
-            cyy += gsum[g, 1]
-            czz += gsum[g, 2]
-            cxy += gsum[g, 3]
-            cxz += gsum[g, 4]
-            cyz += gsum[g, 5]
-            eloss += gsum[g, 6]
-            dk += gsum[g, 7]
-            ncoll += gsum[g, 8]
-            acc[ACC_OVERMAX] += gsum[g, 9]
+            for k in range(_GS):
+                tot[k] += gsum[g, k]
             wmax = max(wmax, gsum[g, 10])
-            sxx += gsum[g, 11]
-            syy += gsum[g, 12]
-            szz += gsum[g, 13]
-            sxy += gsum[g, 14]
-            sxz += gsum[g, 15]
-            syz += gsum[g, 16]
-            s4 += gsum[g, 17]
-            mx += gsum[g, 18]
-            my += gsum[g, 19]
-            mz += gsum[g, 20]
+        acc[ACC_OVERMAX] += tot[9]
+        cxx, cyy, czz, cxy, cxz, cyz, eloss, dk, ncoll = (tot[0], tot[1], tot[2], tot[3], tot[4],
+                                                           tot[5], tot[6], tot[7], tot[8])
+        sxx, syy, szz, sxy, sxz, syz, s4, mx, my, mz = (tot[11], tot[12], tot[13], tot[14],
+                                                        tot[15], tot[16], tot[17], tot[18],
+                                                        tot[19], tot[20])
         tt = (sxx + syy + szz) / (3.0 * nn)
         nt = nn * tt
         # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
