@@ -307,10 +307,11 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         dvx = v[i, 0] - v[j, 0]
         dvy = v[i, 1] - v[j, 1]
         dvz = v[i, 2] - v[j, 2]
-        t = u * wg - ha
-        if t > 0.0 and t * t >= dvx * dvx + dvy * dvy + dvz * dvz:
+        thr = u * wg
+        t = thr - ha
+        if (t > 0.0) & (t * t >= dvx * dvx + dvy * dvy + dvz * dvz):
             continue
-        # uniform unit vector σ̂ (Marsaglia 1972)
+        # uniform unit vector σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss) (Marsaglia 1972)
         while True:
             r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
             u1 = 2.0 * float(r >> U32) * INV32 - 1.0
@@ -318,15 +319,22 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
             ss = u1 * u1 + u2 * u2
             if ss < 1.0:
                 break
+        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max, i.e. when
+        # x = σ̂·g = rr p + q ≥ u w_max (> 0), p = u1 g_x + u2 g_y, q = σ̂_z g_z − a σ̂_x σ̂_y;
+        # decided without the square root: rr p ≥ thr − q by the signs and the squares
+        q4 = 4.0 * (1.0 - ss)
+        kz = 1.0 - 2.0 * ss
+        pp = u1 * dvx + u2 * dvy
+        rq = thr - (kz * dvz - a * q4 * u1 * u2)
+        lhs = q4 * pp * pp
+        rhs = rq * rq
+        if not (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
+                | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs))):
+            continue
         rr = 2.0 * math.sqrt(1.0 - ss)
         kx = u1 * rr
         ky = u2 * rr
-        kz = 1.0 - 2.0 * ss
-        # g = V_i − V_j − σ a σ̂_y x̂; accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
         x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-        # one branch for both tests (u < 1, so x > w_max passes the second)
-        if (x <= 0.0) | (u * wg > x):
-            continue
         if x > wg:
             wg = x
             over += 1
