@@ -29,7 +29,8 @@ Speed: the particles are re-sorted every few steps into random groups of ~8192 (
 and the candidates of a step are drawn within the groups; each group is streamed and collided
 while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
 candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
-|V_i − V_j| + |a|/2 of σ̂·g (most are).  Chunks and groups run in parallel over Numba threads,
+|V_i − V_j| + |a|/2 of σ̂·g (most are), and the others are tested without the square root of
+σ̂, which only the accepted ones build.  Chunks and groups run in parallel over Numba threads,
 with random streams per chunk/group and partial sums combined in a fixed order, so that results
 do not depend on the number of threads.
 """
@@ -225,6 +226,21 @@ def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
         out[d, 2] = src[p, 2]
 
 
+@njit(cache=True, inline="always")
+def _accepted(u1, u2, ss, gx, gy, gz, a, thr):
+    """Whether x = σ̂·g ≥ thr (thr > 0) for σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss), and
+    g = (gx − a σ̂_y, gy, gz), decided without the square root: x = rr p + q with
+    p = u1 gx + u2 gy and q = σ̂_z gz − a σ̂_x σ̂_y, and rr p ≥ thr − q by the signs and squares.
+    (Only the accepted candidates then build σ̂: 1 in 4 of those that reach this test.)"""
+    q4 = 4.0 * (1.0 - ss)
+    pp = u1 * gx + u2 * gy
+    rq = thr - ((1.0 - 2.0 * ss) * gz - a * q4 * u1 * u2)
+    lhs = q4 * pp * pp
+    rhs = rq * rq
+    return (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
+            | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs)))
+
+
 @njit(cache=True)
 def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
                 lcoef):
@@ -298,10 +314,8 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
         i = np.int64(((r >> U32) * u_n) >> U32)
         j = np.int64(((r & MASK32) * u_n1) >> U32)
-        if j >= i:
-            j += 1
+        j += np.int64(j >= i) + base
         i += base
-        j += base
         r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
         u = float(r >> U11) * INV53
         dvx = v[i, 0] - v[j, 0]
@@ -319,21 +333,13 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
             ss = u1 * u1 + u2 * u2
             if ss < 1.0:
                 break
-        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max, i.e. when
-        # x = σ̂·g = rr p + q ≥ u w_max (> 0), p = u1 g_x + u2 g_y, q = σ̂_z g_z − a σ̂_x σ̂_y;
-        # decided without the square root: rr p ≥ thr − q by the signs and the squares
-        q4 = 4.0 * (1.0 - ss)
-        kz = 1.0 - 2.0 * ss
-        pp = u1 * dvx + u2 * dvy
-        rq = thr - (kz * dvz - a * q4 * u1 * u2)
-        lhs = q4 * pp * pp
-        rhs = rq * rq
-        if not (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
-                | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs))):
+        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
+        if not _accepted(u1, u2, ss, dvx, dvy, dvz, a, thr):
             continue
         rr = 2.0 * math.sqrt(1.0 - ss)
         kx = u1 * rr
         ky = u2 * rr
+        kz = 1.0 - 2.0 * ss
         x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
         if x > wg:
             wg = x
