@@ -479,27 +479,13 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n_groups = cnt.shape[1]
     u_g = np.uint64(n_groups)
     par = nn >= PARALLEL_MIN and n_groups > 1
-    s0 = rng[0]
-    s1 = rng[1]
-    s2 = rng[2]
-    s3 = rng[3]
-    n = prm[0]
-    chi = prm[1]
-    alpha = prm[2]
-    dt_mft = prm[3]
+    s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
+    n, chi, alpha, dt_mft, c0, fmax0 = prm[0], prm[1], prm[2], prm[3], prm[5], prm[6]
     drive = int(prm[4])
-    c0 = prm[5]
-    fmax0 = prm[6]
     renorm = prm[7] > 0.0
-    a = state[0]
-    wmax = state[1]
-    rem = state[2]
-    scale = state[3]
-    shx = state[4]
-    shy = state[5]
-    shz = state[6]
-    brem = state[7]
-    t_cur = state[8]
+    a, wmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
+                                                       state[4], state[5], state[6], state[7],
+                                                       state[8])
     bcoef = 0.5 * (1.0 + alpha)
     lcoef = 0.25 * (1.0 - alpha * alpha)
     k_now = 0.0
@@ -644,19 +630,10 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             wmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    state[0] = a
-    state[1] = wmax
-    state[2] = rem
-    state[3] = scale
-    state[4] = shx
-    state[5] = shy
-    state[6] = shz
-    state[7] = brem
-    state[8] = t_cur
-    rng[0] = s0
-    rng[1] = s1
-    rng[2] = s2
-    rng[3] = s3
+    for k, x in enumerate((a, wmax, rem, scale, shx, shy, shz, brem, t_cur)):
+        state[k] = x
+    for k, x in enumerate((s0, s1, s2, s3)):
+        rng[k] = x
     return k_now
 
 
