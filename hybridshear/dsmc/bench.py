@@ -200,9 +200,14 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
         inp = w_buf if many else v
         t["stream"] = cpu(lambda: [_groups_all(n, 0, seed, inp, v, gstart, gsum, 0.0, wmax, a)
                                    for _ in range(reps)]) / reps
-        tg = cpu(lambda: [_groups_all(n, m, seed + np.uint64(r), v, v, gstart, gsum, 0.0, wmax,
-                                      a) for r in range(reps)]) / reps
-        t["collide"] = tg - t["stream"]
+        # the collisions from the same velocities every time (without the anti-drag, repeated
+        # passes would cool the gas, and a cold gas rejects its candidates early and cheaply)
+        v0 = v.copy()
+        tg = 0.0
+        for r in range(reps):
+            v[:] = v0
+            tg += cpu(_groups_all, n, m, seed + np.uint64(r), v, v, gstart, gsum, 0.0, wmax, a)
+        t["collide"] = tg / reps - t["stream"]
         acc = np.zeros(K.ACC_SIZE)
         t["step"] = cpu(K.run_steps, v, reps, st, prm, acc, rep._rng, rep._work) / reps
         t["rest"] = t["step"] - sum(t[k] for k in ("count", "scatter", "stream", "collide")
