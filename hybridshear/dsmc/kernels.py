@@ -393,8 +393,8 @@ def _offsets(cnt, gstart):
 
 
 # The passes of a step, over chunks or groups: in parallel (prange) from PARALLEL_MIN particles,
-# serially below (two small wrappers: a prange loop always starts the thread pool, and the thread
-# count cannot be pinned inside a cached kernel).
+# serially below (two small wrappers: pinning the thread count to one inside run_steps instead
+# would keep it from being cached).
 @njit(cache=True, parallel=True)
 def _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart):
     for c in prange(cnt.shape[0]):
