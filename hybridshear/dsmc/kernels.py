@@ -29,7 +29,8 @@ Speed: the particles are re-sorted every few steps into random groups of ~8192 (
 and the candidates of a step are drawn within the groups; each group is streamed and collided
 while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
 candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
-|V_i − V_j| + |a|/2 of σ̂·g (most are).  Chunks and groups run in parallel over Numba threads,
+|V_i − V_j| + |a|/2 of σ̂·g (most are), and the others are tested without the square root of
+σ̂, which only the accepted ones build.  Chunks and groups run in parallel over Numba threads,
 with random streams per chunk/group and partial sums combined in a fixed order, so that results
 do not depend on the number of threads.
 """
@@ -226,6 +227,21 @@ def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
 
 
 @njit(cache=True, inline="always")
+def _accepted(u1, u2, ss, gx, gy, gz, a, thr):
+    """Whether x = σ̂·g ≥ thr (thr > 0) for σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss), and
+    g = (gx − a σ̂_y, gy, gz), decided without the square root: x = rr p + q with
+    p = u1 gx + u2 gy and q = σ̂_z gz − a σ̂_x σ̂_y, and rr p ≥ thr − q by the signs and squares.
+    (Only the accepted candidates then build σ̂: 1 in 4 of those that reach this test.)"""
+    q4 = 4.0 * (1.0 - ss)
+    pp = u1 * gx + u2 * gy
+    rq = thr - ((1.0 - 2.0 * ss) * gz - a * q4 * u1 * u2)
+    lhs = q4 * pp * pp
+    rhs = rq * rq
+    return (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
+            | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs)))
+
+
+@njit(cache=True)
 def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
                 lcoef):
     """One step of group g, in cache: the pending drive correction and the two half-streams of its
@@ -298,19 +314,18 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
         i = np.int64(((r >> U32) * u_n) >> U32)
         j = np.int64(((r & MASK32) * u_n1) >> U32)
-        if j >= i:
-            j += 1
+        j += np.int64(j >= i) + base
         i += base
-        j += base
         r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
         u = float(r >> U11) * INV53
         dvx = v[i, 0] - v[j, 0]
         dvy = v[i, 1] - v[j, 1]
         dvz = v[i, 2] - v[j, 2]
-        t = u * wg - ha
-        if t > 0.0 and t * t >= dvx * dvx + dvy * dvy + dvz * dvz:
+        thr = u * wg
+        t = thr - ha
+        if (t > 0.0) & (t * t >= dvx * dvx + dvy * dvy + dvz * dvz):
             continue
-        # uniform unit vector σ̂ (Marsaglia 1972)
+        # uniform unit vector σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss) (Marsaglia 1972)
         while True:
             r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
             u1 = 2.0 * float(r >> U32) * INV32 - 1.0
@@ -318,19 +333,17 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
             ss = u1 * u1 + u2 * u2
             if ss < 1.0:
                 break
+        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
+        if not _accepted(u1, u2, ss, dvx, dvy, dvz, a, thr):
+            continue
         rr = 2.0 * math.sqrt(1.0 - ss)
         kx = u1 * rr
         ky = u2 * rr
         kz = 1.0 - 2.0 * ss
-        # g = V_i − V_j − σ a σ̂_y x̂; accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
         x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-        if x <= 0.0:
-            continue
         if x > wg:
             wg = x
             over += 1
-        elif u * wg > x:
-            continue
         b = bcoef * x
         jx = b * kx
         jy = b * ky
@@ -364,6 +377,54 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     gsum[g, 10] = wg
 
 
+@njit(cache=True, inline="always")
+def _offsets(cnt, gstart):
+    """Destination offsets of the counting sort, group-major with the chunks in order; the
+    group starts into ``gstart``."""
+    n_groups = cnt.shape[1]
+    o = 0
+    for g in range(n_groups):
+        gstart[g] = o
+        for c in range(cnt.shape[0]):
+            k = cnt[c, g]
+            cnt[c, g] = o
+            o += k
+    gstart[n_groups] = o
+
+
+# The passes of a step, over chunks or groups: in parallel (prange) from PARALLEL_MIN particles,
+# serially below (two small wrappers: pinning the thread count to one inside run_steps instead
+# would keep it from being cached).
+@njit(cache=True, parallel=True)
+def _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart):
+    for c in prange(cnt.shape[0]):
+        _chunk_count(c, nn, seed, u_g, cnt)
+    _offsets(cnt, gstart)
+    for c in prange(cnt.shape[0]):
+        _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+
+
+@njit(cache=True)
+def _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart):
+    for c in range(cnt.shape[0]):
+        _chunk_count(c, nn, seed, u_g, cnt)
+    _offsets(cnt, gstart)
+    for c in range(cnt.shape[0]):
+        _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+
+
+@njit(cache=True, parallel=True)
+def _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv):
+    for g in prange(gsum.shape[0]):
+        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+
+
+@njit(cache=True)
+def _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv):
+    for g in range(gsum.shape[0]):
+        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+
+
 def workspace(n: int) -> tuple:
     """Scratch arrays of :func:`run_steps` for ``n`` particles: the buffer the counting sort
     writes into, the chunk × group counts, the group starts and the per-group sums."""
@@ -373,7 +434,7 @@ def workspace(n: int) -> tuple:
             np.zeros((g, _GS)))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def run_steps(v, n_steps, state, prm, acc, rng, work):
     """Advance the DSMC by ``n_steps`` time steps, adding step averages into ``acc``.
 
@@ -419,33 +480,20 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n_groups = cnt.shape[1]
     u_g = np.uint64(n_groups)
     par = nn >= PARALLEL_MIN and n_groups > 1
-    s0 = rng[0]
-    s1 = rng[1]
-    s2 = rng[2]
-    s3 = rng[3]
-    n = prm[0]
-    chi = prm[1]
-    alpha = prm[2]
-    dt_mft = prm[3]
+    s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
+    n, chi, alpha, dt_mft, c0, fmax0 = prm[0], prm[1], prm[2], prm[3], prm[5], prm[6]
     drive = int(prm[4])
-    c0 = prm[5]
-    fmax0 = prm[6]
     renorm = prm[7] > 0.0
-    a = state[0]
-    wmax = state[1]
-    rem = state[2]
-    scale = state[3]
-    shx = state[4]
-    shy = state[5]
-    shz = state[6]
-    brem = state[7]
-    t_cur = state[8]
+    a, wmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
+                                                       state[4], state[5], state[6], state[7],
+                                                       state[8])
     bcoef = 0.5 * (1.0 + alpha)
     lcoef = 0.25 * (1.0 - alpha * alpha)
     k_now = 0.0
     if n_groups == 1:
         gstart[0] = 0
         gstart[1] = nn
+    tot = np.zeros(_GS)
     for _step in range(n_steps):
         seed, s0, s1, s2, s3 = _xoshiro(s0, s1, s2, s3)
         nu_m = 4.0 * SQRT_PI * n * chi * math.sqrt(t_cur)
@@ -456,25 +504,9 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         inp = v
         if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
             if par:
-                for c in prange(n_chunks):
-                    _chunk_count(c, nn, seed, u_g, cnt)
+                _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart)
             else:
-                for c in range(n_chunks):
-                    _chunk_count(c, nn, seed, u_g, cnt)
-            o = 0
-            for g in range(n_groups):
-                gstart[g] = o
-                for c in range(n_chunks):
-                    k = cnt[c, g]
-                    cnt[c, g] = o
-                    o += k
-            gstart[n_groups] = o
-            if par:
-                for c in prange(n_chunks):
-                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
-            else:
-                for c in range(n_chunks):
-                    _chunk_scatter(c, nn, seed, u_g, v, w_buf, cnt)
+                _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart)
             inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
@@ -482,55 +514,23 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         rem = mreal - m
         # --- per group, in cache: pending drive correction, streaming in two halves with the
         # kinetic sampling between, collisions (back into v) ---------------------------------------
+        drv = (scale, shx, shy, shz, h, wmax, a, bcoef, lcoef)
         if par:
-            for g in prange(n_groups):
-                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
-                            a, bcoef, lcoef)
+            _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv)
         else:
-            for g in range(n_groups):
-                _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax,
-                            a, bcoef, lcoef)
-        sxx = 0.0
-        syy = 0.0
-        szz = 0.0
-        sxy = 0.0
-        sxz = 0.0
-        syz = 0.0
-        s4 = 0.0
-        mx = 0.0
-        my = 0.0
-        mz = 0.0
-        cxx = 0.0
-        cyy = 0.0
-        czz = 0.0
-        cxy = 0.0
-        cxz = 0.0
-        cyz = 0.0
-        eloss = 0.0
-        dk = 0.0
-        ncoll = 0.0
+            _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv)
+        # the group sums in group order (whatever the thread count); column 10 is a maximum
+        tot[:] = 0.0
         for g in range(n_groups):
-            cxx += gsum[g, 0]
-            cyy += gsum[g, 1]
-            czz += gsum[g, 2]
-            cxy += gsum[g, 3]
-            cxz += gsum[g, 4]
-            cyz += gsum[g, 5]
-            eloss += gsum[g, 6]
-            dk += gsum[g, 7]
-            ncoll += gsum[g, 8]
-            acc[ACC_OVERMAX] += gsum[g, 9]
+            for k in range(_GS):
+                tot[k] += gsum[g, k]
             wmax = max(wmax, gsum[g, 10])
-            sxx += gsum[g, 11]
-            syy += gsum[g, 12]
-            szz += gsum[g, 13]
-            sxy += gsum[g, 14]
-            sxz += gsum[g, 15]
-            syz += gsum[g, 16]
-            s4 += gsum[g, 17]
-            mx += gsum[g, 18]
-            my += gsum[g, 19]
-            mz += gsum[g, 20]
+        acc[ACC_OVERMAX] += tot[9]
+        cxx, cyy, czz, cxy, cxz, cyz, eloss, dk, ncoll = (tot[0], tot[1], tot[2], tot[3], tot[4],
+                                                           tot[5], tot[6], tot[7], tot[8])
+        sxx, syy, szz, sxy, sxz, syz, s4, mx, my, mz = (tot[11], tot[12], tot[13], tot[14],
+                                                        tot[15], tot[16], tot[17], tot[18],
+                                                        tot[19], tot[20])
         tt = (sxx + syy + szz) / (3.0 * nn)
         nt = nn * tt
         # kinetic energy after the second half-stream: Σ(vx − h vy)² = Σvx² − 2h Σvx vy + h² Σvy²
@@ -631,19 +631,10 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             wmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    state[0] = a
-    state[1] = wmax
-    state[2] = rem
-    state[3] = scale
-    state[4] = shx
-    state[5] = shy
-    state[6] = shz
-    state[7] = brem
-    state[8] = t_cur
-    rng[0] = s0
-    rng[1] = s1
-    rng[2] = s2
-    rng[3] = s3
+    for k, x in enumerate((a, wmax, rem, scale, shx, shy, shz, brem, t_cur)):
+        state[k] = x
+    for k, x in enumerate((s0, s1, s2, s3)):
+        rng[k] = x
     return k_now
 
 
