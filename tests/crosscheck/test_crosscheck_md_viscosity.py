@@ -67,11 +67,12 @@ def test_md_eta_matches_enskog_dsmc(mdv, out, phi, alpha):
     assert abs(v["dev"]) <= v["tolerance"], v
 
 
-# Measured 2026-12-12 (48 replicas): MD 2.154 ± 0.023 against DSMC 2.009 ± 0.007, +7.2 % (6.2 σ),
-# just beyond the tolerance 0.131 (3 σ + 3 %).  The collective-mode excess is gone (it was +27 % at
-# N = 500) but MD stays above Enskog, as at φ = 0.1 (+4.0 % at N = 108): velocity correlations
-# that molecular chaos neglects, plus finite size.  Strict xfail, tolerance not widened.
-@pytest.mark.xfail(strict=True, reason="MD +7.2 % (tolerance 6.5 %) at N = 108, see comment")
+# Measured 2026-12-12 (48 replicas, cell engine): MD 2.154 ± 0.023 against DSMC 2.009 ± 0.007,
+# +7.2 %, just beyond the tolerance, and this was a strict xfail.  Remeasured 2026-12-17 with more
+# replicas (seeds 1–144): the cell engine (cf58396) gives 2.076 ± 0.017 (130 usable; its first 43
+# alone: 2.136 ± 0.023, so the old figure was a high draw) and the neighbour-list engine
+# 2.083 ± 0.016 (144; 2.065 ± 0.028 over the 48 this test runs), against DSMC 2.015 ± 0.006:
+# +2.5 to +3.4 %, inside the same tolerance (3σ + 3 %), which is unchanged.
 def test_md_eta_in_a_stable_box(mdv, out):
     # α = 0.8, φ = 0.2 with N = 108: R = 2.8 (the slowest transverse mode is damped)
     assert mdv.stability_margin(0.8, 0.2, 108) > 2.0
