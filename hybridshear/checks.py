@@ -87,6 +87,13 @@ MIN_FIT_START_TAU = math.log(100.0)
 #: good runs give ≤ 0.085 (EDMD, N = 256, φ 0.3–0.5, e_n 0.7–0.9, default window) and ≤ 0.071
 #: (sheared Brownian walkers, 8 seeds × 3 components, median 0.019); for ψ = exp(−t/τ) a window [t0, 5 t0] gives 0.2 at t0 = 0.8 τ
 MAX_MSD_SLOPE_CHANGE = 0.2
+#: largest box side over the critical size of the linear stability of undriven uniform shear flow
+#: (:func:`hybridshear.theory.stability.critical_sizes`, along the gradient y and the vorticity z).
+#: The stability map (workflows/results/stability: 16 EDMD boxes, α 0.7–0.9, φ 0.05–0.3) puts
+#: every broken box at L/L_c ≥ 1.048 (α 0.8, φ 0.05, N 16384) and every homogeneous one at
+#: L/L_c ≤ 0.990 (α 0.7, φ 0.1, N 4000, already with raised but sub-threshold bands): the bound is
+#: the theory's L_c itself, with no margin fitted; any bound in (0.990, 1.048) sorts those 16 boxes alike
+MAX_BOX_OVER_CRITICAL = 1.0
 #: DSMC: largest time step in mean free times (speed_accuracy at φ = 0.3: δt = 0.3 puts −P_xy
 #: +3.1 % (4.5 σ) and T +1.5 % (2.9 σ) off EDMD; δt ≤ 0.1 within 1.1 σ)
 MAX_DSMC_DT = 0.1
@@ -130,6 +137,9 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                           "local departure from the imposed profile (Table 2 good runs: median "
                           "0.2 %, p99 1.2 %; the residuals are long-wave modes, significant in "
                           "χ² but small)"),
+    "box_stability": (f"L_y/L_c,y and L_z/L_c,z ≤ {MAX_BOX_OVER_CRITICAL}", "theory (NS–Enskog "
+                      "linear stability of USF), bound from the stability map: its broken boxes "
+                      "have L/L_c ≥ 1.048, its homogeneous ones ≤ 0.990"),
     "collapse_guard": (f"fraction ≤ {MAX_GUARD_FRACTION}", "physical: guarded collisions change "
                        "the dissipation by ≲ their fraction; Table 2 good runs ≤ 0.2 %, p99 0.1 %"),
     "overlaps": ("0", "exact: hard spheres never overlap"),
@@ -408,10 +418,73 @@ def ordering(doc: Mapping) -> list[Check]:
     return out
 
 
-def homogeneous_shear(doc: Mapping) -> list[Check]:
-    """The fitted du_x/dy is the imposed γ̇, and u_x(y) is a straight line."""
+def box_stability(doc: Mapping) -> Check:
+    """The box is below the size at which undriven uniform shear flow turns unstable.
+
+    Compares the box side along the gradient (L_y) and the vorticity (L_z) direction with the
+    critical size there of the Navier–Stokes–Enskog linear stability of USF at the run's (α, φ)
+    (:func:`hybridshear.theory.stability.critical_sizes`; modes with k_x = 0, the ones a
+    Lees–Edwards box lets grow): a box above it holds density–temperature bands along z at low φ
+    (measured, workflows/results/stability), or gradient banding along y at φ ≳ 0.23 (theory
+    only, and slow: the fundamental mode of a box up to 4 L_c grows at ≤ 1.3 × 10⁻³ γ̇ for
+    α ≥ 0.6, so the message gives its e-foldings over the run).  Skipped where the theory does
+    not apply: unsheared or driven runs, rough or elastic spheres, φ ≥ its range.
+    """
+    from hybridshear.theory import stability as st
+    name = "box_stability"
+    sc = doc.get("scene") or {}
     if not _sheared(doc):
-        return [skipped("shear_rate_fit", "not sheared"), skipped("profile_linearity", "not sheared")]
+        return skipped(name, "not sheared: the critical size is that of uniform shear flow")
+    if _driven(doc):
+        return skipped(name, "driven: the drive fixes T, the critical size is that of the "
+                             "undriven uniform shear flow")
+    alpha, phi, n = _num(sc, "e_n"), _num(sc, "phi"), _num(sc, "n_particles")
+    e_t = _num(sc, "e_t")
+    if alpha is None or phi is None or not n:
+        return skipped(name, "no e_n, phi or n_particles in the scene")
+    if e_t is not None and e_t > -1.0:
+        return skipped(name, f"rough spheres (e_t = {e_t:g}): the stability theory is for smooth "
+                             "spheres")
+    if not 0.0 < alpha < 1.0:
+        return skipped(name, f"e_n = {alpha:g}: no steady uniform shear flow to be unstable")
+    if not 0.0 < phi < st.PHI_MAX:
+        return skipped(name, f"phi = {phi:g} is beyond the stability theory's range "
+                             f"(phi < {st.PHI_MAX})")
+    box = (doc.get("diagnostics") or {}).get("box")
+    if isinstance(box, (list, tuple)) and len(box) == 3 and all(
+            isinstance(b, (int, float)) and b > 0 for b in box):
+        ly, lz = float(box[1]), float(box[2])
+    else:  # the EDMD box is a cube of N spheres at φ
+        ly = lz = (n * math.pi / (6.0 * phi)) ** (1.0 / 3.0)
+    cy, cz = st.critical_sizes(alpha, phi)
+    ratio = {"y": ly / cy, "z": lz / cz}
+    d = max(ratio, key=ratio.get)
+    worst = ratio[d]
+
+    def size(c: float) -> str:
+        return "stable" if math.isinf(c) else f"{c:.1f} d"
+    why = (f"box L_y = {ly:.1f} d, L_z = {lz:.1f} d; USF critical size along y {size(cy)}, "
+           f"along z {size(cz)}: L/L_c = {worst:.3g} along {d} (bound {MAX_BOX_OVER_CRITICAL:g})")
+    if worst > MAX_BOX_OVER_CRITICAL:
+        # the growth rate of the fundamental mode, in units of the NS steady shear rate
+        s_rate = st.growth_rate(alpha, phi, 2.0 * math.pi / (ly if d == "y" else lz), d) \
+            / st.hydro(alpha, phi).gamma_dot
+        strain = production_strain(doc)
+        why += (": the homogeneous shear flow is linearly unstable in this box ("
+                + ("density–temperature bands along the vorticity z" if d == "z" else
+                   "gradient banding along y")
+                + f"; its k = 2π/L mode grows at {s_rate:.2g} γ̇"
+                + (f", {s_rate * strain:.2g} e-foldings over the production strain {strain:.3g}"
+                   if strain else "") + ")")
+    return check(name, worst, MAX_BOX_OVER_CRITICAL, worst <= MAX_BOX_OVER_CRITICAL, why)
+
+
+def homogeneous_shear(doc: Mapping) -> list[Check]:
+    """The fitted du_x/dy is the imposed γ̇, u_x(y) is a straight line, and the box is below the
+    critical size of uniform shear flow (:func:`box_stability`)."""
+    if not _sheared(doc):
+        return [skipped("shear_rate_fit", "not sheared"), skipped("profile_linearity", "not sheared"),
+                box_stability(doc)]
     obs, err = doc.get("observables") or {}, doc.get("errors") or {}
     gamma = _num(doc["scene"], "shear_rate")
     out = []
@@ -430,12 +503,12 @@ def homogeneous_shear(doc: Mapping) -> list[Check]:
     u = _floats(prof.get("u_x", [])) if prof else None
     if y is None or u is None or y.size < 3 or y.size != u.size:
         out.append(skipped("profile_linearity", "no u_x(y) profile in the document"))
-        return out
+        return out + [box_stability(doc)]
     empty = int(np.sum(~np.isfinite(u)))
     if empty:   # no particle ever in these y bins: layered, not a homogeneous fluid
         out.append(check("profile_linearity", empty, 0, False,
                          f"{empty} of {u.size} y bins never visited: layered structure"))
-        return out
+        return out + [box_stability(doc)]
     ly = float(y[-1] + y[0])        # bin centres at (i + 1/2) L_y / n_bins
     b = np.polyfit(y, u, 1)
     res = np.abs(u - np.polyval(b, y)) / (gamma * ly)
@@ -456,7 +529,7 @@ def homogeneous_shear(doc: Mapping) -> list[Check]:
     out.append(check("profile_linearity", dev, MAX_PROFILE_DEVIATION, bad == 0,
                      f"u_x(y) departs from a straight line by at most {100 * dev:.2g} % of γ̇ L_y"
                      f" (bound {100 * MAX_PROFILE_DEVIATION:.2g} %){note}"))
-    return out
+    return out + [box_stability(doc)]
 
 
 def collapse_guard(doc: Mapping) -> Check:
@@ -511,6 +584,8 @@ def dsmc(doc: Mapping) -> list[Check]:
             _bound("dsmc_cell_size", _num(doc.get("diagnostics"), "cell_size_mfp"), 1.0, True,
                    "cell size {v:.3g} mean free paths",
                    "homogeneous Enskog DSMC: no spatial cells"),
+            skipped("box_stability", "homogeneous Enskog DSMC: no space, so no banding instability "
+                                     "by construction"),
             lambda_window(doc)]
 
 

@@ -416,3 +416,83 @@ def test_random_level_has_the_independent_bond_floor():
     # dense runs of the Table 2 protocol: the floor is negligible (N_b = 5e6)
     assert C.random_level(500, "Q6", 20.0, bonds=5e6) == pytest.approx(
         C.random_level(500, "Q6", 20.0), rel=1e-3)
+
+
+def _usf_doc(alpha, phi, n, **scene):
+    """A sheared undriven smooth-sphere EDMD document with only what box_stability reads."""
+    return {"method": "edmd", "scene": {"phi": phi, "e_n": alpha, "e_t": -1.0, "n_particles": n,
+                                        "shear_rate": 1.0, "produce": 2000.0, **scene},
+            "observables": {"collision_rate": 20.0}, "diagnostics": {}}
+
+
+def _n_for_side(side, phi):
+    return side ** 3 * 6.0 * phi / math.pi
+
+
+def test_box_stability_warns_above_the_critical_size_and_passes_below():
+    from hybridshear.theory.stability import critical_size
+    lc = critical_size(0.8, 0.1, "z")            # 35.5 d (clustering along the vorticity)
+    above = _usf_doc(0.8, 0.1, _n_for_side(1.05 * lc, 0.1))
+    below = _usf_doc(0.8, 0.1, _n_for_side(0.95 * lc, 0.1))
+    c = C.box_stability(above)
+    assert c["passed"] is False and c["value"] == pytest.approx(1.05, rel=1e-9)
+    assert "along z" in c["why"] and "unstable" in c["why"]
+    assert C.box_stability(below)["passed"] is True
+    # through the registry's groups, the warning is the run's status
+    checks, status = C.judge(above, groups=_groups(above))
+    assert status == "warning" and "box_stability" in C.warning_reason(checks)
+    assert C.judge(below, groups=_groups(below))[1] == "ok"
+    # dense: the gradient (y) banding, from the box the document gives (not a cube here)
+    lcy = critical_size(0.7, 0.5, "y")
+    tall = _usf_doc(0.7, 0.5, 4000)
+    tall["diagnostics"]["box"] = [10.0, 1.1 * lcy, 10.0]
+    c = C.box_stability(tall)
+    assert c["passed"] is False and "along y" in c["why"]
+    tall["diagnostics"]["box"] = [1.1 * lcy, 10.0, 1.1 * lcy]    # long in x and z: stable
+    assert C.box_stability(tall)["passed"] is True
+
+
+def test_box_stability_sorts_the_measured_stability_boxes():
+    """The 16 EDMD boxes of the stability map (workflows/results/stability/boxes.csv, banded or
+    not by their measured low-k amplitudes): the check warns on every banded box and on no
+    homogeneous one, the broken α 0.8, φ 0.1, L 44.1 box (N 16384) among them."""
+    import csv
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "workflows/results/stability/boxes.csv"
+    rows = list(csv.DictReader(open(path, newline="")))
+    assert len(rows) >= 16 and {r["verdict"] for r in rows} == {"broken", "homogeneous"}
+    for r in rows:
+        doc = _usf_doc(float(r["alpha"]), float(r["phi"]), int(r["N"]))
+        c = C.box_stability(doc)
+        assert c["passed"] is (r["verdict"] == "homogeneous"), (r["alpha"], r["phi"], r["N"],
+                                                                c["why"])
+    broken = _usf_doc(0.8, 0.1, 16384)
+    c = C.box_stability(broken)
+    assert c["passed"] is False and "L_z = 44.1 d" in c["why"]
+
+
+@pytest.mark.parametrize("doc,reason", [
+    ({"method": "dsmc", "scene": {"phi": 0.1, "e_n": 0.8, "n_particles": 10 ** 5,
+                                  "shear_rate": 1.0, "dt": 0.05}}, "homogeneous Enskog DSMC"),
+    (_usf_doc(0.8, 0.1, 16384, shear_rate=0.0), "not sheared"),
+    (_usf_doc(0.8, 0.1, 16384, drive="antidrag"), "driven"),
+    (_usf_doc(0.8, 0.1, 16384, e_t=1.0), "rough spheres"),
+    (_usf_doc(1.0, 0.1, 16384), "no steady uniform shear flow"),
+    (_usf_doc(0.8, 0.62, 16384), "beyond the stability theory's range"),
+])
+def test_box_stability_is_skipped_where_the_theory_does_not_apply(doc, reason):
+    cs = {c["name"]: c for c in C.run_checks(doc, groups=_groups(doc))}
+    assert cs["box_stability"]["passed"] is None and reason in cs["box_stability"]["why"]
+
+
+def test_atlas_reference_boxes_stay_below_the_critical_size():
+    """Every EDMD box of the atlas designs (references and settings) passes box_stability."""
+    from hybridshear.workflow.atlas import FULL, QUICK, edmd_scene, reference_sizes
+    judged = 0
+    for d in (FULL, QUICK):
+        for sc in d.scenes:
+            for n in set(reference_sizes(sc, d)) | {e["n"] for e in d.edmd}:
+                c = C.box_stability({"scene": edmd_scene(sc, n, 100.0, 100.0, 1, 20)})
+                assert c["passed"] is not False, c["why"]
+                judged += c["passed"] is True
+    assert judged > 100

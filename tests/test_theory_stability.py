@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from hybridshear.theory import chi_cs, zeta0_star
-from hybridshear.theory.stability import (critical_size, growth_rate, hydro, kappa_star,
-                                          longwave_criterion, matrix)
+from hybridshear.theory.stability import (critical_size, critical_sizes, growth_rate, hydro,
+                                          kappa_star, longwave_criterion, matrix)
 
 
 def test_elastic_limit_gives_the_equilibrium_hydrodynamic_modes():
@@ -72,3 +72,15 @@ def test_invalid_input():
         matrix(hydro(0.8, 0.1), 0.1, "x")
     with pytest.raises(ValueError, match="phi"):
         hydro(0.8, 0.7)
+
+
+def test_critical_sizes_gives_both_directions_and_refuses_outside_its_range():
+    # low φ: clustering along the vorticity z only; dense: gradient banding along y only
+    y, z = critical_sizes(0.8, 0.1)
+    assert math.isinf(y) and z == critical_size(0.8, 0.1, "z")
+    y, z = critical_sizes(0.8, 0.4)
+    assert y == critical_size(0.8, 0.4, "y") and math.isinf(z)
+    with pytest.raises(ValueError, match="phi"):
+        critical_sizes(0.8, 0.6)
+    with pytest.raises(ValueError, match="alpha"):
+        critical_sizes(0.0, 0.1)

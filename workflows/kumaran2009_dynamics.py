@@ -60,7 +60,7 @@ Physics checks (``checks.json``, :func:`hybridshear.workflow.dynamics.run_checks
   D0 = (3/8)√(T/πm); and D from the MSD against the Green–Kubo integral of the VACF.
 
 Usage: ``python workflows/kumaran2009_dynamics.py [OUT] [--quick] [--no-run] [--only FIGS]
-[--migrate SOURCE]``
+[--migrate SOURCE] [--rerun-migrated]``
 (OUT defaults to ``workflows/results/kumaran2009_dynamics``, with ``--quick`` its ``quick/``).
 """
 from __future__ import annotations
@@ -162,6 +162,9 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None,
                     help="comma-separated figure tags (fig05,fig08,enskog,…): run only their points")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--rerun-migrated", action="store_true",
+                    help="recompute the migrated points that feed a curve figure (figs 5, 10-14; "
+                         "the migration kept their numbers, not their curves)")
     ap.add_argument("--migrate", metavar="SOURCE", default=None,
                     help="move the points of OUT/diffusion.csv + checks.json (the old per-point "
                          "cache, SOURCE naming its commit) into OUT/store, then stop")
@@ -187,10 +190,12 @@ def main(argv=None) -> int:
     t0, c0 = time.time(), cpu_seconds()
     if ns.only and not ns.no_run:
         # run the selection, then draw from everything present
-        run_workflow(Path(ns.out), pr, pts, run=True, progress=not ns.quiet)
+        run_workflow(Path(ns.out), pr, pts, run=True, progress=not ns.quiet,
+                     rerun_migrated=ns.rerun_migrated)
         res = run_workflow(Path(ns.out), pr, points_of(pr), run=False, progress=False)
     else:
-        res = run_workflow(Path(ns.out), pr, pts, run=not ns.no_run, progress=not ns.quiet)
+        res = run_workflow(Path(ns.out), pr, pts, run=not ns.no_run, progress=not ns.quiet,
+                           rerun_migrated=ns.rerun_migrated)
     print(f"{len(res['analyses'])} points analysed in {time.time() - t0:.0f} s wall, "
           f"{cpu_seconds() - c0:.0f} s CPU; outputs in {ns.out}")
     return 0

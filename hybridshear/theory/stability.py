@@ -22,6 +22,7 @@ Units: σ = m = 1 and base T = 1; lengths are in particle diameters.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -31,13 +32,15 @@ from hybridshear.theory.enskog import (_gamma_star, chi_cs, eta0, eta_ns_star, n
                                        sonine_c, zeta0_star)
 
 DIRECTIONS = ("y", "z")
+#: the analysis is made below this packing fraction (Enskog with the Carnahan–Starling χ)
+PHI_MAX = 0.6
 
 
 def _check(alpha, phi) -> None:
     if not 0.0 < alpha <= 1.0:
         raise ValueError(f"alpha={alpha!r} is invalid: allowed 0 < alpha <= 1")
-    if not 0.0 < phi < 0.6:
-        raise ValueError(f"phi={phi!r} is invalid: allowed 0 < phi < 0.6")
+    if not 0.0 < phi < PHI_MAX:
+        raise ValueError(f"phi={phi!r} is invalid: allowed 0 < phi < {PHI_MAX}")
 
 
 def pressure_star(alpha, phi):
@@ -221,3 +224,19 @@ def longwave_criterion(alpha: float, phi: float, direction: str) -> float:
     h = 1e-4 * phi
     return float((math.log(p_along(phi + h)) - math.log(p_along(phi - h)))
                  / (math.log(phi + h) - math.log(phi - h)))
+
+
+@functools.lru_cache(maxsize=1024)
+def critical_sizes(alpha: float, phi: float) -> tuple[float, float]:
+    """(L_c along y, L_c along z) in particle diameters (:func:`critical_size`, inf: stable).
+
+    Cached: a run's checks call it once per document, a recheck of a store once per state.
+    A periodic box is linearly stable along a direction when its side there is below L_c.
+
+    Raises
+    ------
+    ValueError
+        For α outside (0, 1] or φ outside (0, :data:`PHI_MAX`).
+    """
+    _check(alpha, phi)
+    return critical_size(alpha, phi, "y"), critical_size(alpha, phi, "z")

@@ -114,12 +114,24 @@ def point_key(p: Point, pr: dict[str, Any]) -> str:
     return scene_hash(point_scene(p, pr))
 
 
+#: the figures drawn from sampled curves (MSD, F_s, VACF), which a migrated point lacks
+CURVE_FIGS = frozenset({"fig05", "fig05_seed1", "fig10", "fig11", "fig12", "fig13", "fig14"})
+
+
+def is_migrated(doc: dict | None) -> bool:
+    """Whether a stored document was moved from the old per-point cache (no curves)."""
+    a = (doc or {}).get("diagnostics", {}).get("analysis") or {}
+    return a.get("version") == "migrated"
+
+
 def run_point(p: Point, pr: dict[str, Any], store: Store, traj: Path,
-              progress: bool = False) -> dict | None:
+              progress: bool = False, rerun_migrated: bool = False) -> dict | None:
     """Compute one point into the store unless it is there: both stages, then the analysis.
 
     Under the store's lock of the point (a second process skips it: returns None); the
     trajectory ``traj/NAME.h5`` is written under a temporary name and renamed once complete.
+    With ``rerun_migrated``, a migrated point (:func:`is_migrated`) feeding a curve figure
+    (:data:`CURVE_FIGS`) is computed again and its document replaced, so that it holds curves.
     Returns the stored result document.
     """
     key = point_key(p, pr)
@@ -127,6 +139,8 @@ def run_point(p: Point, pr: dict[str, Any], store: Store, traj: Path,
         if not mine:
             return None
         doc = store.read(key)
+        if rerun_migrated and is_migrated(doc) and CURVE_FIGS & set(p.figs):
+            doc = None
         if doc is None:
             traj.mkdir(parents=True, exist_ok=True)
             h5 = traj / f"{p.name}.h5"
@@ -534,8 +548,11 @@ def run_checks(A: dict[str, dict]) -> dict[str, Any]:
 
 
 def run_workflow(out: Path, pr: dict[str, Any], points: list[Point], *, run: bool = True,
-                 progress: bool = True) -> dict[str, Any]:
+                 progress: bool = True, rerun_migrated: bool = False) -> dict[str, Any]:
     """Run (unless ``run`` is False), analyse, check, draw and write every output into ``out``.
+
+    ``rerun_migrated``: recompute the migrated points that feed a curve figure
+    (:func:`run_point`).
 
     ``pr`` is the protocol (run lengths: ``equilibrate``, ``produce``, ``min_span``,
     ``vacf_windows``, ``vacf_lag``, ``vacf_window_max``, ``n_blocks``, ``seed``, ``name``).
@@ -551,7 +568,8 @@ def run_workflow(out: Path, pr: dict[str, Any], points: list[Point], *, run: boo
                       "trajectories/\n")
     store, traj = Store(out / STORE), out / TRAJECTORIES
     A, runtime = run_points(points,
-                            (lambda p: run_point(p, pr, store, traj)) if run else None,
+                            (lambda p: run_point(p, pr, store, traj, rerun_migrated=rerun_migrated))
+                            if run else None,
                             lambda p: analyse_point(p, pr, store, traj),
                             desc="kumaran2009 dynamics", progress=progress)
     checks = run_checks(A)
