@@ -82,7 +82,9 @@ PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
 #: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58): (N, seed) of a box that orders.  In the
 #: one-stage runs of workflows/kumaran2009_ordering.py every N = 256 seed ordered (Q6 0.34–0.38);
-#: the two-stage run of seed 1 here stayed random (Q6 = 0.03), so seed 2 (Q6 = 0.38 there)
+#: here seed 2 orders (Q6 0.378); seed 1 stayed random with the earlier engine (Q6 0.029) and
+#: orders with the present one (Q6 0.329, already at the end of equilibration): the small box is
+#: bistable, the trajectory decides, so the seed is the one that ordered first
 FIG05_SMALL = (256, 2)
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
