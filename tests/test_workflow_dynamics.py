@@ -85,6 +85,16 @@ def test_migrated_points_keep_the_csv_numbers(tmp_path):
     assert all(a.get("migrated_from") == "test" for a in res["analyses"].values())
     assert migrate(Store(old / wf.STORE), old / "diffusion.csv", old / "checks.json", pr, pts,
                    "test") == []
+    # a plain resume leaves the migrated points alone; --rerun-migrated recomputes the one that
+    # feeds a curve figure (fig13: VACF) and keeps the one that does not (fig07: scalars only)
+    res = wf.run_workflow(old, pr, pts, progress=False)
+    assert res["runtime"]["cpu_run"] < 1.0
+    assert all(a.get("migrated_from") == "test" for a in res["analyses"].values())
+    res = wf.run_workflow(old, pr, pts, progress=False, rerun_migrated=True)
+    fine, d = res["analyses"][pts[1].name], res["analyses"][pts[0].name]
+    assert "migrated_from" not in fine and "vacf" in fine
+    assert d.get("migrated_from") == "test"
+    assert not wf.is_migrated(Store(old / wf.STORE).read(wf.point_key(pts[1], pr)))
 
 
 def test_curve_figure_of_migrated_points_is_kept(tmp_path):
