@@ -457,6 +457,9 @@ def box_stability(doc: Mapping) -> Check:
     else:  # the EDMD box is a cube of N spheres at φ
         ly = lz = (n * math.pi / (6.0 * phi)) ** (1.0 / 3.0)
     cy, cz = st.critical_sizes(alpha, phi)
+    if cy <= 0.0 or cz <= 0.0:   # unstable up to k = 20/d: far beyond hydrodynamics (k ℓ ≪ 1)
+        return skipped(name, f"e_n = {alpha:g}, phi = {phi:g}: the Navier–Stokes analysis finds "
+                             "every wavenumber unstable, outside its range (k ℓ ≪ 1)")
     ratio = {"y": ly / cy, "z": lz / cz}
     d = max(ratio, key=ratio.get)
     worst = ratio[d]

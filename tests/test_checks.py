@@ -479,6 +479,7 @@ def test_box_stability_sorts_the_measured_stability_boxes():
     (_usf_doc(0.8, 0.1, 16384, e_t=1.0), "rough spheres"),
     (_usf_doc(1.0, 0.1, 16384), "no steady uniform shear flow"),
     (_usf_doc(0.8, 0.62, 16384), "beyond the stability theory's range"),
+    (_usf_doc(0.1, 0.01, 500), "outside its range"),
 ])
 def test_box_stability_is_skipped_where_the_theory_does_not_apply(doc, reason):
     cs = {c["name"]: c for c in C.run_checks(doc, groups=_groups(doc))}
