@@ -198,3 +198,14 @@ def test_flow_isf_of_diffusing_walkers_is_advection_times_gaussian(tmp_path):
         msd = 2 * D[0][0] * t + 2 * D[0][1] * t ** 2 + (2 / 3) * D[1][1] * t ** 3
         pred = np.abs(np.sinc(k * t * 8.0 / 2 / math.pi)) * np.exp(-0.5 * k * k * msd)
         np.testing.assert_allclose(r.abs_F[name][: t.size], pred, atol=0.01)
+
+
+def test_a_selection_run_without_write_leaves_the_outputs(tmp_path):
+    """``--only`` runs a selection with write=False: the figures, CSV and report drawn from all
+    points stay as they are (drawn from the selection, a curve figure would come out empty)."""
+    (tmp_path / "fig11_fs_flow.png").write_bytes(b"kept")
+    res = wf.run_workflow(tmp_path, _tiny_protocol(wf), [], run=False, progress=False,
+                          write=False)
+    assert res["analyses"] == {} and res["checks"] is None
+    assert (tmp_path / "fig11_fs_flow.png").read_bytes() == b"kept"
+    assert not (tmp_path / "report.md").exists() and not (tmp_path / "diffusion.csv").exists()

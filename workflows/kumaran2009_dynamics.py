@@ -193,7 +193,7 @@ def main(argv=None) -> int:
     if ns.only and not ns.no_run:
         # run the selection, then draw from everything present
         run_workflow(Path(ns.out), pr, pts, run=True, progress=not ns.quiet,
-                     rerun_migrated=ns.rerun_migrated)
+                     rerun_migrated=ns.rerun_migrated, write=False)
         res = run_workflow(Path(ns.out), pr, points_of(pr), run=False, progress=False)
     else:
         res = run_workflow(Path(ns.out), pr, pts, run=not ns.no_run, progress=not ns.quiet,

@@ -548,11 +548,13 @@ def run_checks(A: dict[str, dict]) -> dict[str, Any]:
 
 
 def run_workflow(out: Path, pr: dict[str, Any], points: list[Point], *, run: bool = True,
-                 progress: bool = True, rerun_migrated: bool = False) -> dict[str, Any]:
+                 progress: bool = True, rerun_migrated: bool = False,
+                 write: bool = True) -> dict[str, Any]:
     """Run (unless ``run`` is False), analyse, check, draw and write every output into ``out``.
 
     ``rerun_migrated``: recompute the migrated points that feed a curve figure
-    (:func:`run_point`).
+    (:func:`run_point`).  ``write=False``: only run and analyse ``points`` (a selection), leaving
+    the checks, figures and report alone — drawn from a selection they would lose the rest.
 
     ``pr`` is the protocol (run lengths: ``equilibrate``, ``produce``, ``min_span``,
     ``vacf_windows``, ``vacf_lag``, ``vacf_window_max``, ``n_blocks``, ``seed``, ``name``).
@@ -572,6 +574,8 @@ def run_workflow(out: Path, pr: dict[str, Any], points: list[Point], *, run: boo
                             if run else None,
                             lambda p: analyse_point(p, pr, store, traj),
                             desc="kumaran2009 dynamics", progress=progress)
+    if not write:
+        return {"analyses": A, "checks": None, "runtime": runtime, "not_redrawn": []}
     checks = run_checks(A)
     (out / "checks.json").write_text(json.dumps(checks, indent=1, default=float))
     skipped = make_figures(A, out)[1]
