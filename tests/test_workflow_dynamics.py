@@ -85,6 +85,16 @@ def test_migrated_points_keep_the_csv_numbers(tmp_path):
     assert all(a.get("migrated_from") == "test" for a in res["analyses"].values())
     assert migrate(Store(old / wf.STORE), old / "diffusion.csv", old / "checks.json", pr, pts,
                    "test") == []
+    # a plain resume leaves the migrated points alone; --rerun-migrated recomputes the one that
+    # feeds a curve figure (fig13: VACF) and keeps the one that does not (fig07: scalars only)
+    res = wf.run_workflow(old, pr, pts, progress=False)
+    assert res["runtime"]["cpu_run"] < 1.0
+    assert all(a.get("migrated_from") == "test" for a in res["analyses"].values())
+    res = wf.run_workflow(old, pr, pts, progress=False, rerun_migrated=True)
+    fine, d = res["analyses"][pts[1].name], res["analyses"][pts[0].name]
+    assert "migrated_from" not in fine and "vacf" in fine
+    assert d.get("migrated_from") == "test"
+    assert not wf.is_migrated(Store(old / wf.STORE).read(wf.point_key(pts[1], pr)))
 
 
 def test_curve_figure_of_migrated_points_is_kept(tmp_path):
@@ -188,3 +198,14 @@ def test_flow_isf_of_diffusing_walkers_is_advection_times_gaussian(tmp_path):
         msd = 2 * D[0][0] * t + 2 * D[0][1] * t ** 2 + (2 / 3) * D[1][1] * t ** 3
         pred = np.abs(np.sinc(k * t * 8.0 / 2 / math.pi)) * np.exp(-0.5 * k * k * msd)
         np.testing.assert_allclose(r.abs_F[name][: t.size], pred, atol=0.01)
+
+
+def test_a_selection_run_without_write_leaves_the_outputs(tmp_path):
+    """``--only`` runs a selection with write=False: the figures, CSV and report drawn from all
+    points stay as they are (drawn from the selection, a curve figure would come out empty)."""
+    (tmp_path / "fig11_fs_flow.png").write_bytes(b"kept")
+    res = wf.run_workflow(tmp_path, _tiny_protocol(wf), [], run=False, progress=False,
+                          write=False)
+    assert res["analyses"] == {} and res["checks"] is None
+    assert (tmp_path / "fig11_fs_flow.png").read_bytes() == b"kept"
+    assert not (tmp_path / "report.md").exists() and not (tmp_path / "diffusion.csv").exists()

@@ -60,7 +60,7 @@ Physics checks (``checks.json``, :func:`hybridshear.workflow.dynamics.run_checks
   D0 = (3/8)√(T/πm); and D from the MSD against the Green–Kubo integral of the VACF.
 
 Usage: ``python workflows/kumaran2009_dynamics.py [OUT] [--quick] [--no-run] [--only FIGS]
-[--migrate SOURCE]``
+[--migrate SOURCE] [--rerun-migrated]``
 (OUT defaults to ``workflows/results/kumaran2009_dynamics``, with ``--quick`` its ``quick/``).
 """
 from __future__ import annotations
@@ -82,7 +82,9 @@ PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
                  (0.95, 1.0): 0.594, (0.80, 1.0): 0.574, (0.60, 1.0): 0.564}
 #: Fig. 5's small box (smooth e_n = 0.9, φ = 0.58): (N, seed) of a box that orders.  In the
 #: one-stage runs of workflows/kumaran2009_ordering.py every N = 256 seed ordered (Q6 0.34–0.38);
-#: the two-stage run of seed 1 here stayed random (Q6 = 0.03), so seed 2 (Q6 = 0.38 there)
+#: here seed 2 orders (Q6 0.378); seed 1 stayed random with the earlier engine (Q6 0.029) and
+#: orders with the present one (Q6 0.329, already at the end of equilibration): the small box is
+#: bistable, the trajectory decides, so the seed is the one that ordered first
 FIG05_SMALL = (256, 2)
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
@@ -162,6 +164,9 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None,
                     help="comma-separated figure tags (fig05,fig08,enskog,…): run only their points")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--rerun-migrated", action="store_true",
+                    help="recompute the migrated points that feed a curve figure (figs 5, 10-14; "
+                         "the migration kept their numbers, not their curves)")
     ap.add_argument("--migrate", metavar="SOURCE", default=None,
                     help="move the points of OUT/diffusion.csv + checks.json (the old per-point "
                          "cache, SOURCE naming its commit) into OUT/store, then stop")
@@ -187,10 +192,12 @@ def main(argv=None) -> int:
     t0, c0 = time.time(), cpu_seconds()
     if ns.only and not ns.no_run:
         # run the selection, then draw from everything present
-        run_workflow(Path(ns.out), pr, pts, run=True, progress=not ns.quiet)
+        run_workflow(Path(ns.out), pr, pts, run=True, progress=not ns.quiet,
+                     rerun_migrated=ns.rerun_migrated, write=False)
         res = run_workflow(Path(ns.out), pr, points_of(pr), run=False, progress=False)
     else:
-        res = run_workflow(Path(ns.out), pr, pts, run=not ns.no_run, progress=not ns.quiet)
+        res = run_workflow(Path(ns.out), pr, pts, run=not ns.no_run, progress=not ns.quiet,
+                           rerun_migrated=ns.rerun_migrated)
     print(f"{len(res['analyses'])} points analysed in {time.time() - t0:.0f} s wall, "
           f"{cpu_seconds() - c0:.0f} s CPU; outputs in {ns.out}")
     return 0
