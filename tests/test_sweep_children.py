@@ -36,3 +36,34 @@ def test_no_child_outlives_a_sweep(tmp_path, monkeypatch, capsys):
                "1", "--quiet"])
     assert rc == 0, capsys.readouterr().err
     assert _live_children() == []
+
+
+def test_stopping_the_resource_tracker_never_waits_for_ever():
+    """The full fast suite hung in ``reap_children``: the standard library's
+    ``ResourceTracker._stop`` waits for the tracker to end, and it cannot while another child of
+    the process (a worker of an earlier test's cluster) holds its pipe.  The stop is now
+    bounded: a tracker that does not end is left to end with its last holder."""
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    from hybridshear.sweep.runner import _stop_resource_tracker
+
+    class Tracker:  # the attributes of multiprocessing.resource_tracker.ResourceTracker
+        _lock = threading.Lock()
+
+    r, w = os.pipe()
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        t = Tracker()
+        t._fd, t._pid = w, child.pid
+        t0 = time.monotonic()
+        _stop_resource_tracker(t, grace=0.5)
+        assert time.monotonic() - t0 < 5.0
+        assert t._fd is None and t._pid is None
+        assert os.read(r, 1) == b""  # our end of the pipe is closed
+    finally:
+        child.kill()
+        child.wait()
+        os.close(r)

@@ -355,10 +355,36 @@ def reap_children(pids: list[int], grace: float = CHILD_REAP_S) -> None:
         if not _pid_gone(pid):
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.kill(pid, signal.SIGKILL)
-    tracker = getattr(resource_tracker, "_resource_tracker", None)
-    with contextlib.suppress(Exception):  # a private API of the standard library: best effort
-        if tracker is not None and getattr(tracker, "_fd", None) is not None:
-            tracker._stop()
+    _stop_resource_tracker(getattr(resource_tracker, "_resource_tracker", None))
+
+
+def _stop_resource_tracker(tracker, grace: float = 2.0) -> None:
+    """Close our end of the resource tracker's pipe and give it ``grace`` seconds to end.
+
+    The tracker ends when every holder of the pipe has closed it.  A process this one forked or
+    spawned elsewhere (another cluster's worker, in a test session) may still hold it; the
+    standard library's own ``_stop`` then waits for ever, so the wait here is bounded and the
+    tracker is left to end with its last holder (the next spawn starts a fresh one)."""
+    if tracker is None or getattr(tracker, "_fd", None) is None:
+        return
+    lock = getattr(tracker, "_lock", None) or contextlib.nullcontext()
+    with contextlib.suppress(Exception):  # private attributes of the standard library
+        with lock:
+            fd, pid = tracker._fd, tracker._pid
+            if fd is None:
+                return
+            tracker._fd = None
+            tracker._pid = None
+            os.close(fd)
+        deadline = time.monotonic() + grace
+        while pid is not None and time.monotonic() < deadline:
+            try:
+                done, _ = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                return
+            if done:
+                return
+            time.sleep(0.05)
 
 
 def _bounded(fn, timeout: float, what: str):
