@@ -356,13 +356,15 @@ def test_signal_at_any_moment_of_start_up_is_one_line(sig, code):
             "--n-particles", "500", "--drive", "none", "--equilibrate", "5", "--produce", "1e6",
             "--max-collisions", "1e6", "--quiet"]
     # the interpreter's own start-up (site-packages' .pth files, before any line of the package)
-    # keeps Python's defaults: the moments start after it
-    t0 = time.monotonic()
-    for _ in range(3):
+    # keeps Python's defaults: the moments start after it.  Its slowest of five, doubled: on a
+    # loaded machine the mean of three, × 1.5, fell inside it (death by SIGTERM at 0.4–0.5 s)
+    t_py = 0.0
+    for _ in range(5):
+        t0 = time.monotonic()
         subprocess.run([sys.executable, "-c", "pass"], check=True)
-    t_py = (time.monotonic() - t0) / 3
+        t_py = max(t_py, time.monotonic() - t0)
     bad = []
-    for delay in (1.5 * t_py + d for d in (0.0, 0.1, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)):
+    for delay in (2.0 * t_py + d for d in (0.0, 0.1, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)):
         p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=_env(), preexec_fn=_interactive_signals)
         time.sleep(delay)
