@@ -325,12 +325,16 @@ def test_interrupt_inside_a_callback_from_c_is_not_lost(monkeypatch, capsys, sig
     Now the same signal is delivered again once the callback is over: one line, 130/143, within
     about a second (before: the start-up went on, then the command ran, exit 0)."""
     import time
+    # as in an interactive shell: a test run started in the background ignores SIGINT, and
+    # Python then installs no KeyboardInterrupt handler
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     monkeypatch.setattr(cli, "build_parser", _swallowing_parser(sig))
     hook = sys.unraisablehook
     t0 = time.monotonic()
     rc = cli.main(["theory", "eta", "--phi", "0.3", "--e-n", "0.9"])
     took = time.monotonic() - t0
     err = capsys.readouterr().err
+    signal.signal(signal.SIGINT, old_int)
     assert rc == code and took < 1.5
     assert len(err.strip().splitlines()) == 1 and "interrupted" in err and "Traceback" not in err
     assert sys.unraisablehook is hook

@@ -315,6 +315,13 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _interactive_signals() -> None:
+    """The child as started from an interactive shell (a test run in the background ignores
+    SIGINT, and an ignored SIGINT stays ignored in the child)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_stops_lmp_and_removes_its_temporary_folder(sig, tmp_path):
     """`hybridshear lammps` on SIGTERM left `lmp` running and its temporary folder behind; on
@@ -323,7 +330,8 @@ def test_signal_stops_lmp_and_removes_its_temporary_folder(sig, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "hybridshear", "lammps", "--n-particles=500",
                              "--equilibrate-strain=0", "--produce-strain=200", "--n-blocks=2",
                              "--stiffness=1e5", "--no-progress"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_interactive_signals)
     try:
         deadline = time.monotonic() + 120
         kids = []
