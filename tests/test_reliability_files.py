@@ -317,14 +317,19 @@ def test_run_refused_for_its_frame_interval_leaves_no_trajectory(tmp_path, capsy
     assert _tree(tmp_path) == before
 
 
+def _checkpointed_run(main, ck, h5, phi: str, e_n: str, frame_every: str):
+    """A short EDMD run (N 32) that keeps a checkpoint and an H5MD trajectory; returns ``ck``."""
+    assert main(["edmd", "--phi", phi, "--e-n", e_n, "--n-particles", "32", "--equilibrate",
+                 "0", "--produce", "4", "--n-blocks", "2", "--quiet", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1", "--h5md", str(h5), "--frame-every", frame_every]) == 0
+    return ck
+
+
 def test_refused_resume_touches_no_output(tmp_path, capsys):
     """A resume refused for another frame interval or another H5MD path (or a run refused for a
     --json colliding with its checkpoint) creates and touches no file."""
     from hybridshear.cli import main
-    ck, h5 = tmp_path / "a.ck", tmp_path / "a.h5md"
-    assert main(["edmd", "--phi", "0.4", "--e-n", "0.8", "--n-particles", "32", "--equilibrate",
-                 "0", "--produce", "4", "--n-blocks", "2", "--quiet", "--checkpoint", str(ck),
-                 "--checkpoint-every", "1", "--h5md", str(h5), "--frame-every", "0.05"]) == 0
+    ck = _checkpointed_run(main, tmp_path / "a.ck", tmp_path / "a.h5md", "0.4", "0.8", "0.05")
     capsys.readouterr()
     before = _tree(tmp_path)
     for extra in (["--frame-every", "0.1"], ["--h5md", str(tmp_path / "b.h5md")],
@@ -340,10 +345,7 @@ def test_resume_refused_by_its_trajectory_leaves_it_untouched(tmp_path, capsys):
     1e-6`` (the trajectory's scene has 1e-7): refused, exit 2, but the H5MD file had been opened
     read-write to find that out, and was rewritten.  Now the checks read it read-only first."""
     from hybridshear.cli import main
-    ck, h5 = tmp_path / "run.ck", tmp_path / "traj.h5md"
-    assert main(["edmd", "--phi", "0.3", "--e-n", "0.7", "--n-particles", "32", "--equilibrate",
-                 "0", "--produce", "4", "--n-blocks", "2", "--quiet", "--checkpoint", str(ck),
-                 "--checkpoint-every", "1", "--h5md", str(h5), "--frame-every", "0.5"]) == 0
+    ck = _checkpointed_run(main, tmp_path / "run.ck", tmp_path / "traj.h5md", "0.3", "0.7", "0.5")
     capsys.readouterr()
     before = _tree(tmp_path)
     rc = main(["edmd", "--resume", str(ck), "--quiet", "--tc-time", "1e-6"])
