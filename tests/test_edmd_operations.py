@@ -166,3 +166,47 @@ def test_a_plan_behind_the_state_fails_instead_of_running_for_ever():
     sim.plan = S.RunPlan.of(Scene(**{**SMALL, "produce": 10}))  # block 3 ends in the past
     doc = sim.run(progress=False)
     assert doc["status"] == "failed" and "does not fit" in doc["reason"]
+
+
+def _kernel_that_signals_while_it_compiles(signum: int):
+    """A fresh (uncached) Numba kernel whose type inference sends ``signum`` to this process, so
+    the signal arrives while the kernel compiles, as on a cold cache where the event loop's first
+    call compiles for minutes."""
+    import os
+
+    from numba import njit
+    from numba.extending import overload
+
+    def poke():
+        pass
+
+    @overload(poke)
+    def _typing():
+        os.kill(os.getpid(), signum)
+        return lambda: None
+
+    @njit
+    def kernel():
+        poke()
+        return 1
+    return kernel
+
+
+@pytest.mark.parametrize("signum", [2, 15])
+def test_a_signal_while_a_kernel_compiles_acts_at_once(signum):
+    kernel = _kernel_that_signals_while_it_compiles(signum)
+    with ops.interrupt_signals(), ops.deferred_signals():
+        with pytest.raises(ops.Interrupted) as got:
+            kernel()
+        ops.check_interrupt()  # nothing left pending
+    assert got.value.signum == signum
+
+
+def test_a_signal_between_kernel_calls_waits_for_the_safe_point():
+    import os
+    import signal as _signal
+    with ops.interrupt_signals(), ops.deferred_signals():
+        os.kill(os.getpid(), _signal.SIGINT)
+        sum(range(1000))  # Python runs on: the handler only records the signal
+        with pytest.raises(ops.Interrupted):
+            ops.check_interrupt()

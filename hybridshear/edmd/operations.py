@@ -366,12 +366,28 @@ def check_interrupt() -> None:
         raise Interrupted(signum)
 
 
+_DISPATCHER = str(Path("numba", "core", "dispatcher.py"))
+
+
+def _compiling(frame) -> bool:
+    """Whether the main thread is inside Numba's compiler or cache loader (a kernel's first call
+    in this process).  The kernel has not started, so no state has changed and an interrupt may
+    act at once: on a cold cache the first call of the event loop compiles for minutes."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name in ("_compile_for_args", "compile") and code.co_filename.endswith(_DISPATCHER):
+            return True
+        frame = frame.f_back
+    return False
+
+
 @contextlib.contextmanager
 def interrupt_signals() -> Iterator[None]:
-    """SIGINT and SIGTERM raise :class:`Interrupted`: at once outside a run loop, or at the next
-    safe point inside one (within about a second: the kernel returns that often)."""
+    """SIGINT and SIGTERM raise :class:`Interrupted`: at once outside a run loop or while a kernel
+    compiles, else at the next safe point of the run loop (within about a second: the kernel
+    returns that often)."""
     def handler(signum, frame):
-        if PENDING.depth > 0:
+        if PENDING.depth > 0 and not _compiling(frame):
             PENDING.signum = signum
         else:
             raise Interrupted(signum)
