@@ -347,8 +347,17 @@ def _interactive_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-@pytest.mark.parametrize("sig,code", [("INT", 130), ("TERM", 143)])
-def test_signal_at_any_moment_of_start_up_is_one_line(sig, code):
+#: seconds after the interpreter's start-up at which the start-up test signals
+START_UP_MOMENTS = (0.0, 0.1, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)
+
+
+@pytest.mark.parametrize("sig,code,moments", [
+    # the default run: each signal at every other moment, the two interleaved (a process start
+    # each: the full grid of both doubles the cost); the slow run takes every moment for both
+    ("INT", 130, START_UP_MOMENTS[0::2]), ("TERM", 143, START_UP_MOMENTS[1::2]),
+    pytest.param("INT", 130, START_UP_MOMENTS, marks=pytest.mark.slow),
+    pytest.param("TERM", 143, START_UP_MOMENTS, marks=pytest.mark.slow)])
+def test_signal_at_any_moment_of_start_up_is_one_line(sig, code, moments):
     """``python -m hybridshear dsmc …`` signalled at moments spread over its start-up (the
     interpreter's imports, the commands' imports, the scene, the kernels' load, the first
     kernel calls): each time one line, exit 130/143, within about a second.  Before: a
@@ -368,7 +377,7 @@ def test_signal_at_any_moment_of_start_up_is_one_line(sig, code):
         subprocess.run([sys.executable, "-c", "pass"], check=True)
         t_py = max(t_py, time.monotonic() - t0)
     bad = []
-    for delay in (2.0 * t_py + d for d in (0.0, 0.1, 0.3, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)):
+    for delay in (2.0 * t_py + d for d in moments):
         p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=_env(), preexec_fn=_interactive_signals)
         time.sleep(delay)
