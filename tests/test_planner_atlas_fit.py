@@ -66,3 +66,19 @@ def test_held_out_scenes_are_left_out_and_the_refit_plans():
     assert res["choice"]["method"] in ("edmd", "dsmc", "theory", "lammps")
     with pytest.raises(ValueError):
         atlas_fit.fit_from_atlas([r for r in _rows() if r["e_t"] > 0])
+
+
+def test_an_observable_without_atlas_noise_keeps_the_base_models():
+    """A quick atlas whose EDMD stress errors are all undefined (too short to block) has no EDMD
+    noise data for η: the refit keeps the shipped model's table for it (and says so) instead of a
+    model that cannot plan η (the quick atlas ended in an InputError)."""
+    from hybridshear.planner.model import load_model
+    rows = [dict(r, stat=math.nan) if r["method"] == "edmd" and r["observable"] == "shear_stress"
+            else r for r in _rows()]
+    m = atlas_fit.fit_from_atlas(rows)
+    base = load_model()
+    assert m["edmd"]["stat_A"]["eta"] == base["edmd"]["stat_A"]["eta"]
+    assert m["source"]["kept_from_base"]["edmd_stat_A"] == ["eta", "D"]  # D: never in the atlas
+    assert _stat_a(m, "edmd", "T", 0.1) == pytest.approx(A_EDMD[0.1], rel=1e-9)  # fitted still
+    res = plan(0.3, 0.8, "eta", 0.05, model=m)
+    assert res["choice"]["method"] in ("edmd", "dsmc", "theory", "lammps")

@@ -101,6 +101,15 @@ def _a_tables(rows, scale) -> tuple[dict, dict]:
     return tab, tab_en
 
 
+def _keep_base(table: dict, base: dict, observables) -> list[str]:
+    """Fill the observables ``table`` has no atlas data for from the base model's ``base``
+    (in place); returns their names, which the model's ``source`` lists."""
+    kept = [o for o in observables if o not in table and o in base]
+    for o in kept:
+        table[o] = base[o]
+    return kept
+
+
 def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (),
                    base: dict | None = None) -> dict[str, Any]:
     """The planner model (schema ``hybridshear.plan_model/1``) fitted to the atlas's points
@@ -122,8 +131,7 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
             kap.setdefault(r["phi"], []).append(
                 r["cpu_s"] / (r["n_particles"] * (r["equilibrate"] + r["produce"])))
     stat_a, stat_a_en = _a_tables(ed, lambda r: math.sqrt(r["n_particles"] * r["produce"]))
-    if "D" in base["edmd"]["stat_A"]:
-        stat_a["D"] = base["edmd"]["stat_A"]["D"]
+    kept = _keep_base(stat_a, base["edmd"]["stat_A"], [*PLANNED.values(), "D"])
     groups: dict[tuple, list[float]] = {}
     for r in ed:
         if not r["reference_run"] and r["n_particles"] < 1000:
@@ -167,7 +175,8 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
                 PLANNED[r["observable"]]].setdefault(r["phi"], []).append(r["sys"])
     enskog = {k: {o: {"phi": sorted(t), "value": [abs(float(np.mean(t[p]))) for p in sorted(t)]}
                   for o, t in d.items() if t} for k, d in ens.items()}
-    dsmc = {"cpu_a": ca, "cpu_b": cb, "stat_A": ds_a or base["dsmc"]["stat_A"],
+    kept_dsmc = _keep_base(ds_a, base["dsmc"]["stat_A"], PLANNED.values())
+    dsmc = {"cpu_a": ca, "cpu_b": cb, "stat_A": ds_a,
             "stat_A_e_n": ds_a_en, "enskog": enskog or base["dsmc"]["enskog"],
             "equilibrate": DSMC_EQ, "produce_min": DSMC_CMIN, "n": DSMC_N, "dt": DSMC_DT}
 
@@ -218,7 +227,8 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
             "source": {"atlas": points_csv if isinstance(points_csv, str) else "points rows",
                        "held_out": sorted(excl),
                        "scenes": used, "diffusion": "kept from the shipped model (no D in the "
-                                                    "atlas)"},
+                                                    "atlas)",
+                       "kept_from_base": {"edmd_stat_A": kept, "dsmc_stat_A": kept_dsmc}},
             "e_n_data": float(np.median([s[1] for s in used])) if used else 0.9,
             "phi_data": phis, "confidence": CONFIDENCE,
             "edmd": edmd, "dsmc": dsmc, "theory": {"closure_gap": closure, "cpu_s": THEORY_CPU},
