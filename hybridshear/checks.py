@@ -33,6 +33,11 @@ ALPHA = stats.FALSE_ALARM
 #: quantile for independent normal blocks (Monte Carlo, 5000 series each: 0.5 for 10 blocks, 0.6 for
 #: 20, 0.625 for 40)
 MAX_DISCARD = 0.6
+
+#: a block series whose spread is below this fraction of its mean is a conserved quantity
+#: (T of an elastic, unsheared hard-sphere run: it drifts by round-off only, ~1e-12, and a
+#: trend or correlation test in units of that spread is meaningless)
+CONSERVED_SPREAD = 1e-9
 #: bonds per particle of a dense random configuration (the first coordination shell, z ≈ 12, each
 #: bond shared by two particles) for the random-state level of q6
 BONDS_PER_PARTICLE = 6.0
@@ -227,6 +232,17 @@ def _floats(x: Iterable) -> np.ndarray | None:
     return a if a.ndim == 1 else None
 
 
+def _conserved(key: str, y: np.ndarray) -> str | None:
+    """Why ``y`` counts as conserved (its spread within :data:`CONSERVED_SPREAD` of its mean),
+    or None."""
+    scale = abs(float(np.mean(y)))
+    spread = float(np.ptp(y))
+    if scale > 0 and spread <= CONSERVED_SPREAD * scale:
+        return (f"{key} is conserved: its {y.size} block means spread by {spread / scale:.1e} "
+                f"of their mean (round-off; bound {CONSERVED_SPREAD:g})")
+    return None
+
+
 def _finite(x: Iterable) -> np.ndarray | None:
     try:
         a = np.asarray(list(x), dtype=float)
@@ -262,6 +278,11 @@ def steady_state(doc: Mapping, series: Mapping | None = None,
                    f"{y.size} blocks of {key}: at least 4 needed")
             out += [skipped(f"steady_state_{key}", why), skipped(f"equilibration_{key}", why)]
             continue
+        why = _conserved(key, y)
+        if why is not None:
+            out += [check(f"steady_state_{key}", 0.0, _z2(y.size - 2), True, why),
+                    check(f"equilibration_{key}", 0.0, MAX_DISCARD, True, why)]
+            continue
         tr = stats.trend(y)
         k = _z2(tr["dof"])
         z = tr["z"]
@@ -288,6 +309,11 @@ def decorrelation(doc: Mapping, series: Mapping | None = None,
         if y is None:
             out.append(skipped(f"decorrelation_{key}", f"no per-block series of {key} in the "
                                                        "document"))
+            continue
+        why = _conserved(key, y) if y.size else None
+        if why is not None:
+            out.append(check(f"decorrelation_{key}", 0.0, None, True,
+                             why + ": its error is zero, not underestimated"))
             continue
         d = stats.decorrelation(y)
         out.append(check(f"decorrelation_{key}", d["z"], d["threshold"], d["trusted"], d["why"]))

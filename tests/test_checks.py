@@ -497,3 +497,21 @@ def test_atlas_reference_boxes_stay_below_the_critical_size():
                 assert c["passed"] is not False, c["why"]
                 judged += c["passed"] is True
     assert judged > 100
+
+
+def test_a_conserved_temperature_is_steady_and_its_zero_error_trusted():
+    """Elastic, unsheared hard spheres conserve T: its block means drift by round-off only
+    (1e-12, seen in the dynamics workflow's equilibrium runs), which the trend and correlation
+    tests, in units of that spread, called a 90 σ drift.  A real drift of 1e-6 is still one."""
+    import numpy as np
+    y = 1.0 + 1e-12 + np.linspace(0.0, 5e-14, 20)   # round-off: rising, so the trend is "exact"
+    ser = {"T": list(y)}
+    doc = {"method": "edmd", "scene": {"shear_rate": 0.0, "e_n": 1.0, "n_blocks": 20}}
+    got = {c["name"]: c for c in C.steady_state(doc, ser, names=("T",))
+           + C.decorrelation(doc, ser, names=("T",))}
+    for name in ("steady_state_T", "equilibration_T", "decorrelation_T"):
+        assert got[name]["passed"] is True and "conserved" in got[name]["why"], got[name]
+    rng = np.random.default_rng(1)
+    drift = {"T": list(1.0 + np.linspace(0.0, 1e-6, 20) + 1e-8 * rng.standard_normal(20))}
+    bad = C.steady_state(doc, drift, names=("T",))[0]
+    assert bad["name"] == "steady_state_T" and bad["passed"] is False
