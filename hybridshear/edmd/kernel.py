@@ -39,6 +39,7 @@ from hybridshear.edmd.layout import (
     SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
     HOT_POS, HOT_TB, HOT_TP, HOT_VEL,
 )
+from hybridshear.edmd.prefetch import prefetch
 
 INF = np.inf
 #: a pair closer than d(1 − OVERLAP_TOL) at a collision counts as an overlap
@@ -218,6 +219,22 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     nb = ip[NBINS]
     bw = fp[LY] / nb
     bu = int(math.floor(y1 / bw))
+    if vy > 0.0:
+        tb = t1 + ((bu + 1) * bw - y1) / vy
+    elif vy < 0.0:
+        tb = t1 + (bu * bw - y1) / vy
+    else:
+        tb = t2
+    if tb >= t2 and 0 <= bu < nb:
+        # the common case: the whole flight in one bin of the box (the loop below would give
+        # the same sums: one piece of length dt from y1)
+        prof[bu, P_TIME] += dt
+        prof[bu, P_VX] += vx * dt
+        prof[bu, P_C2] += icx2 + (vy * vy + vz * vz) * dt
+        if ip[ROUGH] != 0:  # smooth spheres do not spin (and omg is not read: one miss less)
+            prof[bu, P_WZ] += omg[i, 2] * dt
+        prof[bu, P_CX] += icx
+        return
     ta = t1
     for _ in range(4 * nb + 8):
         if ta >= t2:
@@ -278,55 +295,46 @@ def close_block(t, P, T, Q):
 #: sqrt(13/4π (6−m)!/(6+m)!), m = 0..6: the Y_6m normalisation (eq. 3.4)
 _Y6_NORM = np.array([math.sqrt(13.0 / (4.0 * math.pi) * math.factorial(6 - m)
                                / math.factorial(6 + m)) for m in range(7)])
+#: P_6^m(x) = (1 − x²)^(m/2) · c_m · q_m(x) (Condon–Shortley phase) with the polynomials
+#: q_0 = 231x⁶ − 315x⁴ + 105x² − 5, q_1 = x(33x⁴ − 30x² + 5), q_2 = 33x⁴ − 18x² + 1,
+#: q_3 = x(11x² − 3), q_4 = 11x² − 1, q_5 = x, q_6 = 1 (Abramowitz & Stegun 8.6, Rodrigues'
+#: formula); ``_Y6_C[m]`` = c_m times the Y_6m normalisation
+_Y6_C = _Y6_NORM * np.array([1.0 / 16.0, -21.0 / 8.0, 105.0 / 8.0, -315.0 / 2.0, 945.0 / 2.0,
+                             -10395.0, 10395.0])
+_C0, _C1, _C2, _C3, _C4, _C5, _C6 = (float(c) for c in _Y6_C)
 
 
 @njit(cache=True, error_model="numpy")
 def _bond_order(kx, ky, kz, acc):
-    """Add the bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane (eq. 3.2).
+    """Add the unit bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane (eq. 3.2).
 
-    No trigonometric calls: exp(imφ) and exp(6iθ) are powers of the unit complex numbers
-    (k_x + i k_y)/ρ and (k_x + i k_z)/ρ'.
+    Closed forms, no square root, trigonometric call or recurrence: with x = cos ϑ = k_z,
+    sin^m ϑ e^(imφ) = (k_x + i k_y)^m, so Y_6m = N_6m c_m q_m(k_z) (k_x + i k_y)^m with the
+    polynomials of ``_Y6_C``; and exp(6iθ) = (k_x + i k_z)⁶ / (k_x² + k_z²)³.
     """
-    x = kz
-    sq = math.sqrt(max(0.0, 1.0 - x * x))
-    if sq > 0.0:
-        c1 = kx / sq
-        s1 = ky / sq
-    else:
-        c1 = 1.0
-        s1 = 0.0
-    cm = 1.0  # cos(mφ), sin(mφ) by complex multiplication
-    sm = 0.0
-    pmm = 1.0
-    fact = 1.0
-    for m in range(7):
-        if m > 0:
-            pmm = -pmm * fact * sq
-            fact += 2.0
-            cm, sm = cm * c1 - sm * s1, sm * c1 + cm * s1
-        # associated Legendre P_6^m(x) with the Condon–Shortley phase, by upward recurrence in l
-        if m == 6:
-            p6 = pmm
-        else:
-            pl2 = pmm
-            pl1 = x * (2 * m + 1) * pmm
-            for ll in range(m + 2, 7):
-                pl = ((2 * ll - 1) * x * pl1 - (ll + m - 1) * pl2) / (ll - m)
-                pl2 = pl1
-                pl1 = pl
-            p6 = pl1
-        y = _Y6_NORM[m] * p6
-        acc[A_Y6 + 2 * m] += y * cm
-        acc[A_Y6 + 2 * m + 1] += y * sm
-    rho = math.sqrt(kx * kx + kz * kz)
-    if rho > 0.0:
-        a = kx / rho
-        b = kz / rho
-        a2, b2 = a * a - b * b, 2.0 * a * b          # exp(2iθ)
-        a6 = a2 * (a2 * a2 - b2 * b2) - b2 * (2.0 * a2 * b2)  # Re exp(6iθ)
-        b6 = a2 * (2.0 * a2 * b2) + b2 * (a2 * a2 - b2 * b2)  # Im exp(6iθ)
-        acc[A_Q6P] += a6
-        acc[A_Q6P + 1] += b6
+    x2 = kz * kz
+    q = (_C0 * (((231.0 * x2 - 315.0) * x2 + 105.0) * x2 - 5.0),
+         _C1 * kz * ((33.0 * x2 - 30.0) * x2 + 5.0),
+         _C2 * ((33.0 * x2 - 18.0) * x2 + 1.0),
+         _C3 * kz * (11.0 * x2 - 3.0),
+         _C4 * (11.0 * x2 - 1.0),
+         _C5 * kz,
+         _C6)
+    acc[A_Y6] += q[0]
+    wr = 1.0  # (k_x + i k_y)^m by complex multiplication
+    wi = 0.0
+    for m in range(1, 7):
+        wr, wi = wr * kx - wi * ky, wi * kx + wr * ky
+        acc[A_Y6 + 2 * m] += q[m] * wr
+        acc[A_Y6 + 2 * m + 1] += q[m] * wi
+    rho2 = kx * kx + kz * kz
+    if rho2 > 0.0:
+        a2, b2 = kx * kx - kz * kz, 2.0 * kx * kz           # (k_x + i k_z)²
+        a6 = a2 * (a2 * a2 - b2 * b2) - b2 * (2.0 * a2 * b2)  # Re (k_x + i k_z)⁶
+        b6 = a2 * (2.0 * a2 * b2) + b2 * (a2 * a2 - b2 * b2)  # Im (k_x + i k_z)⁶
+        r6 = 1.0 / (rho2 * rho2 * rho2)
+        acc[A_Q6P] += a6 * r6
+        acc[A_Q6P + 1] += b6 * r6
 
 
 
@@ -535,6 +543,13 @@ def resort(P, C, E, Q):
     _remap(E.heap, inv)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_partners(i, hot, nbr, nn):
+    """Prefetch the hot rows of the particles in i's neighbour list."""
+    for k in range(nn[i]):
+        prefetch(hot, nbr[i, k], 0)
+
+
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
 #: rebuilt with smaller shells), the clock is due to be rebased
 LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
@@ -570,6 +585,10 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
                 continue
+            # start loading the partners' hot rows (read by the two predictions after the
+            # collision): their misses overlap with the collision arithmetic
+            _prefetch_partners(i, hot, nbr, nn)
+            _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
             predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)

@@ -96,3 +96,47 @@ def pack(s: dict) -> tuple:
     """The kernel containers (Particles, Cells, Events, Tally, Params) over the arrays of the
     state dict ``s`` (keyed by the field names; the arrays are shared, not copied)."""
     return tuple(c(*(s[k] for k in c._fields)) for c in CONTAINERS)
+
+
+#: state arrays of at least this many bytes go on 2 MiB pages (:func:`huge_pages`); numpy
+#: itself asks for them from 4 MiB on
+HUGE_MIN_BYTES = 1 << 18
+#: 2 MiB: the size (and alignment) of a transparent huge page on x86-64
+HUGE_PAGE = 1 << 21
+
+
+def huge_pages(s: dict, names) -> None:
+    """Move the arrays ``names`` of the state dict ``s`` that hold at least ``HUGE_MIN_BYTES`` into
+    one anonymous memory map advised for transparent huge pages (Linux ``MADV_HUGEPAGE``), each
+    on a 64-byte boundary, and set the hot views again.
+
+    The values are copied unchanged.  Random per-event access to a large state then misses the
+    TLB far less (a 4 KiB page holds 64 hot rows, a 2 MiB one 32768).  Without ``madvise`` (not
+    Linux, or a kernel without transparent huge pages) the arrays are moved all the same.
+    """
+    import mmap
+
+    import numpy as np
+    big = [k for k in names if s[k].nbytes >= HUGE_MIN_BYTES]
+    if not big:
+        return
+    offsets, end = {}, 0
+    for k in big:
+        offsets[k] = end
+        end += -(-s[k].nbytes // 64) * 64
+    size = end + HUGE_PAGE
+    buf = mmap.mmap(-1, size, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    base = np.frombuffer(buf, dtype=np.uint8)
+    start = (-base.ctypes.data) % HUGE_PAGE
+    if hasattr(buf, "madvise") and hasattr(mmap, "MADV_HUGEPAGE"):
+        try:
+            buf.madvise(mmap.MADV_HUGEPAGE)
+        except OSError:
+            pass
+    for k in big:
+        a = s[k]
+        o = start + offsets[k]
+        view = base[o:o + a.nbytes].view(a.dtype).reshape(a.shape)
+        view[...] = a
+        s[k] = view
+    hot_views(s)
