@@ -3,11 +3,13 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 from scipy.special import sph_harm_y
 
 from hybridshear.edmd import layout as L
 from hybridshear.edmd.calendar import heap_build, heap_check, heap_update
 from hybridshear.edmd.kernel import _bond_order
+from hybridshear.edmd.prefetch import prefetch
 
 
 def test_bond_order_matches_scipy_spherical_harmonics():
@@ -26,6 +28,54 @@ def test_bond_order_matches_scipy_spherical_harmonics():
         th = math.atan2(k[2], k[0])
         assert acc[L.A_Q6P] == pytest.approx(math.cos(6 * th), abs=1e-12)
         assert acc[L.A_Q6P + 1] == pytest.approx(math.sin(6 * th), abs=1e-12)
+
+
+@njit(cache=True)
+def _sum_prefetched(hot, nbr, rows):
+    """Sum of hot[rows, 0] with every row (and one past the end of each array) prefetched
+    first, as the event loop does."""
+    total = 0.0
+    for r in rows:
+        prefetch(hot, r, 0)
+        prefetch(nbr, r, 64)
+    prefetch(hot, hot.shape[0] + 1000, 0)
+    prefetch(nbr, -1, 0)
+    for r in rows:
+        total += hot[r, 0]
+    return total
+
+
+def test_prefetch_is_only_a_hint():
+    rng = np.random.default_rng(3)
+    hot = L.hot_array(300)
+    hot[:] = rng.random(hot.shape)
+    before = hot.copy()
+    nbr = np.zeros((300, 24), dtype=np.int32)
+    rows = rng.integers(0, 300, 50).astype(np.int32)
+    assert _sum_prefetched(hot, nbr, rows) == pytest.approx(hot[rows, 0].sum(), rel=1e-15)
+    assert np.array_equal(hot, before) and not nbr.any()
+
+
+def test_bond_order_closed_forms_match_the_legendre_recurrence():
+    """The closed-form P_6^m against the upward recurrence in l (exact bond counting: Σ over a
+    set of bonds equals the sum of the single-bond values)."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        k = rng.normal(size=3)
+        k /= np.linalg.norm(k)
+        x = k[2]
+        acc = np.zeros(L.N_ACC)
+        _bond_order(k[0], k[1], k[2], acc)
+        s = math.sqrt(max(0.0, 1.0 - x * x))
+        phi = math.atan2(k[1], k[0])
+        for m in range(7):
+            # P_m^m = (−1)^m (2m − 1)!! s^m, then (l − m) P_l^m = (2l − 1) x P_(l−1)^m − (l + m − 1) P_(l−2)^m
+            p_prev, p = 0.0, (-1) ** m * math.prod(range(1, 2 * m, 2)) * s ** m
+            for ll in range(m + 1, 7):
+                p_prev, p = p, ((2 * ll - 1) * x * p - (ll + m - 1) * p_prev) / (ll - m)
+            norm = math.sqrt(13 / (4 * math.pi) * math.factorial(6 - m) / math.factorial(6 + m))
+            assert acc[L.A_Y6 + 2 * m] == pytest.approx(norm * p * math.cos(m * phi), abs=1e-11)
+            assert acc[L.A_Y6 + 2 * m + 1] == pytest.approx(norm * p * math.sin(m * phi), abs=1e-11)
 
 
 def test_heap_keeps_order_under_random_updates():

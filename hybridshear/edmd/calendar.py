@@ -18,8 +18,6 @@ import math
 import numpy as np
 from numba import njit
 
-from hybridshear.edmd.prefetch import prefetch
-
 #: children per heap node
 ARITY = 4
 
@@ -71,15 +69,6 @@ def _sift_down(heap, hkey, hpos, s, i, k):
         c = ARITY * s + 1
         if c >= n:
             break
-        g = ARITY * c + 1
-        if g < n:
-            # the sixteen grandchildren are contiguous: start loading their keys (and slots)
-            # now, so that a large heap misses the cache every other level, not at every one
-            prefetch(hkey, g, 0)
-            prefetch(hkey, g, 64)
-            prefetch(hkey, g, 120)
-            prefetch(heap, g, 0)
-            prefetch(heap, g, 60)
         m = c
         km = hkey[c]
         for q in range(c + 1, min(c + ARITY, n)):

@@ -18,7 +18,10 @@ changes linearly, c_y and c_z are constant.
 
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
-(:func:`_event_loop`) runs without Numba's reference counting.
+(:func:`_event_loop`) runs without Numba's reference counting.  From ``PREFETCH_MIN_N`` particles
+on, the loop prefetches the hot rows of both partners' neighbours before a collision
+(:mod:`hybridshear.edmd.prefetch`), so that the two predictions after it do not wait for their
+cache misses one after another.
 """
 from __future__ import annotations
 
@@ -51,6 +54,9 @@ CONTACT_TOL = 1e-6
 #: the Lees–Edwards offset is folded back into [0, L_x) when it exceeds this many box lengths
 FOLD_BOXES = 64.0
 RAPID_MAX = 100000
+#: the partners' rows are prefetched before a collision from this N on (below it the state
+#: stays in the core's cache and the prefetches cost more than they save)
+PREFETCH_MIN_N = 2048
 #: an event bound of run_events that is never reached
 NO_LIMIT = 2 ** 62
 #: a full list shrinks every shell by this factor (then all lists are rebuilt) ...
@@ -565,6 +571,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
     Compiled without Numba's reference counting (``_nrt=False``: nothing here allocates), so
     that the helpers called per event do not count references to their array arguments: those
     atomic increments took a fifth of the run time."""
+    far = hot.shape[0] >= PREFETCH_MIN_N
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
         i = heap[0]
         t = ev_t[i]
@@ -585,10 +592,11 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
                 continue
-            # start loading the partners' hot rows (read by the two predictions after the
-            # collision): their misses overlap with the collision arithmetic
-            _prefetch_partners(i, hot, nbr, nn)
-            _prefetch_partners(j, hot, nbr, nn)
+            if far:
+                # start loading the partners' hot rows (read by the two predictions after the
+                # collision): their misses overlap with the collision arithmetic
+                _prefetch_partners(i, hot, nbr, nn)
+                _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
             predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
