@@ -69,7 +69,8 @@ def test_bond_order_closed_forms_match_the_legendre_recurrence():
         s = math.sqrt(max(0.0, 1.0 - x * x))
         phi = math.atan2(k[1], k[0])
         for m in range(7):
-            # P_m^m = (−1)^m (2m − 1)!! s^m, then (l − m) P_l^m = (2l − 1) x P_(l−1)^m − (l + m − 1) P_(l−2)^m
+            # P_m^m = (−1)^m (2m − 1)!! s^m, then
+            # (l − m) P_l^m = (2l − 1) x P_(l−1)^m − (l + m − 1) P_(l−2)^m
             p_prev, p = 0.0, (-1) ** m * math.prod(range(1, 2 * m, 2)) * s ** m
             for ll in range(m + 1, 7):
                 p_prev, p = p, ((2 * ll - 1) * x * p - (ll + m - 1) * p_prev) / (ll - m)

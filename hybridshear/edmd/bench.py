@@ -35,12 +35,16 @@ N_MAIN = 4000
 SCALING = ("elastic", "sheared")
 
 
-def measure(scene: Scene, warm: float, collisions: int, repeats: int) -> dict:
+def measure(scene: Scene, warm: float, collisions: int, repeats: int,
+            production: bool = False) -> dict:
     """Warm up ``warm`` collisions per particle, then time ``repeats`` stretches of
-    ``collisions`` collisions; return the median rates, the memory per particle and the events
+    ``collisions`` collisions (``production``: with the production accumulators on, as in the
+    production part of a run); return the median rates, the memory per particle and the events
     per collision of the timed stretches."""
     sim = Simulation(scene)
     sim.advance_collisions(int(warm * scene.n_particles / 2))
+    if production:
+        sim.start_measuring()
     cnt = sim.s["cnt"]
     e0, c0coll = int(cnt[L.C_EVENTS]), sim.collisions
     rates, cpu_rates = [], []
@@ -174,6 +178,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--warm", type=float, default=20.0, help="warm-up, collisions per particle")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     p.add_argument("--against", metavar="FILE", help="compare with an earlier --json FILE")
+    p.add_argument("--production", action="store_true",
+                   help="time with the production accumulators on (stress, profiles, bond order)")
     p.add_argument("--profile", action="store_true",
                    help="only the time breakdown of a collision in the N = 4000 scenes")
 
@@ -229,7 +235,8 @@ def main(ns: argparse.Namespace) -> int:
     rows = []
     jobs = [("main", k, N_MAIN) for k in scenes]
     jobs += [("scaling", k, n) for k in SCALING for n in sizes]
-    print(f"median of {ns.repeats} x {ns.collisions} collisions (CPU time of this process)")
+    print(f"median of {ns.repeats} x {ns.collisions} collisions (CPU time of this process)"
+          + (", production accumulators on" if ns.production else ""))
     print(head)
     base: dict[str, float] = {}
     table = None
@@ -238,7 +245,8 @@ def main(ns: argparse.Namespace) -> int:
             table = tab
             print(f"-- {'N = 4000 scenes' if tab == 'main' else 'cost growth with N'}")
         label, kw = SCENES[key]
-        r = measure(Scene(n_particles=n, **kw), ns.warm, ns.collisions, ns.repeats)
+        r = measure(Scene(n_particles=n, **kw), ns.warm, ns.collisions, ns.repeats,
+                    ns.production)
         r.update(key=key, table=tab, label=label)
         if tab == "scaling":
             base.setdefault(key, r["collisions_per_cpu_s"])

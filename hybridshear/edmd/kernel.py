@@ -303,7 +303,7 @@ _Y6_NORM = np.array([math.sqrt(13.0 / (4.0 * math.pi) * math.factorial(6 - m)
                                / math.factorial(6 + m)) for m in range(7)])
 #: P_6^m(x) = (1 − x²)^(m/2) · c_m · q_m(x) (Condon–Shortley phase) with the polynomials
 #: q_0 = 231x⁶ − 315x⁴ + 105x² − 5, q_1 = x(33x⁴ − 30x² + 5), q_2 = 33x⁴ − 18x² + 1,
-#: q_3 = x(11x² − 3), q_4 = 11x² − 1, q_5 = x, q_6 = 1 (Abramowitz & Stegun 8.6, Rodrigues'
+#: q_3 = x(11x² − 3), q_4 = 11x² − 1, q_5 = x, q_6 = 1 (from Rodrigues'
 #: formula); ``_Y6_C[m]`` = c_m times the Y_6m normalisation
 _Y6_C = _Y6_NORM * np.array([1.0 / 16.0, -21.0 / 8.0, 105.0 / 8.0, -315.0 / 2.0, 945.0 / 2.0,
                              -10395.0, 10395.0])
@@ -312,7 +312,8 @@ _C0, _C1, _C2, _C3, _C4, _C5, _C6 = (float(c) for c in _Y6_C)
 
 @njit(cache=True, error_model="numpy")
 def _bond_order(kx, ky, kz, acc):
-    """Add the unit bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane (eq. 3.2).
+    """Add the unit bond k to Σ Y_6m (m = 0..6, eq. 3.4) and Σ exp(6iθ) in the x–z plane
+    (eq. 3.2).
 
     Closed forms, no square root, trigonometric call or recurrence: with x = cos ϑ = k_z,
     sin^m ϑ e^(imφ) = (k_x + i k_y)^m, so Y_6m = N_6m c_m q_m(k_z) (k_x + i k_y)^m with the
