@@ -237,7 +237,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
         prof[bu, P_TIME] += dt
         prof[bu, P_VX] += vx * dt
         prof[bu, P_C2] += icx2 + (vy * vy + vz * vz) * dt
-        if ip[ROUGH] != 0:  # smooth spheres do not spin (and omg is not read: one miss less)
+        if ip[ROUGH] != 0:  # smooth spheres have no ω_z profile (omg is not read: one miss less)
             prof[bu, P_WZ] += omg[i, 2] * dt
         prof[bu, P_CX] += icx
         return
@@ -262,7 +262,8 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
             # image inside: v_x − f γ̇ L_y, f = ⌊y/L_y⌋ (Lees–Edwards)
             prof[b, P_VX] += (vx - (bu // nb) * gamma * fp[LY]) * d
             prof[b, P_C2] += jcx2 + (vy * vy + vz * vz) * d
-            prof[b, P_WZ] += omg[i, 2] * d
+            if ip[ROUGH] != 0:
+                prof[b, P_WZ] += omg[i, 2] * d
             prof[b, P_CX] += jcx
             ta = tb
         bu += 1 if vy > 0.0 else -1
