@@ -227,22 +227,73 @@ def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
 
 
 @njit(cache=True, inline="always")
-def _accepted(u1, u2, ss, gx, gy, gz, a, thr):
-    """Whether x = σ̂·g ≥ thr (thr > 0) for σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss), and
-    g = (gx − a σ̂_y, gy, gz), decided without the square root: x = rr p + q with
-    p = u1 gx + u2 gy and q = σ̂_z gz − a σ̂_x σ̂_y, and rr p ≥ thr − q by the signs and squares.
-    (Only the accepted candidates then build σ̂: 1 in 4 of those that reach this test.)"""
-    q4 = 4.0 * (1.0 - ss)
-    pp = u1 * gx + u2 * gy
-    rq = thr - ((1.0 - 2.0 * ss) * gz - a * q4 * u1 * u2)
-    lhs = q4 * pp * pp
-    rhs = rq * rq
-    return (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
-            | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs)))
+def _majorant(gm, hs):
+    """W(G) = ½∫_{−1}^{1} dμ (Gμ + hs)_+, the mean over σ̂ of the bound (G μ + hs)_+ of
+    Θ(σ̂·g)(σ̂·g), μ = σ̂·ĝ0, for a relative speed G = |V_i − V_j| and hs = |a|/2."""
+    if gm > hs:
+        return (gm + hs) * (gm + hs) / (4.0 * gm)
+    return hs
+
+
+@njit(cache=True, inline="always")
+def _pair_passes(g2, y, hs, h2):
+    """Whether W(G) > y (:func:`_majorant`, G² = g2, h2 = hs²), decided without the square
+    root: for G > hs, W > y ⇔ G² + hs² > (4y − 2hs) G, true when 4y − 2hs ≤ 0 and otherwise
+    decided by squaring both (positive) sides; for G ≤ hs, W = hs."""
+    c = 4.0 * y - 2.0 * hs
+    q = g2 + h2
+    big = g2 > h2
+    return (big & ((c <= 0.0) | (q * q > c * c * g2))) | ((~big) & (hs > y))
+
+
+@njit(cache=True, inline="always")
+def _propose(dvx, dvy, dvz, g2, hs, r0, r1, r2, r3):
+    """A direction σ̂ with density ∝ (G μ + hs)_+ over the sphere, μ = σ̂·ĝ0, ĝ0 = (V_i − V_j)/G,
+    G² = g2: μ by inverting its linear distribution, the azimuth uniform about ĝ0.
+    Returns (σ̂, G μ + hs, new random state)."""
+    gg = math.sqrt(g2)
+    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+    us = float(r >> U11) * INV53
+    if gg > 1e-12 * hs:
+        inv = 1.0 / gg
+        nx = dvx * inv
+        ny = dvy * inv
+        nz = dvz * inv
+        # s = G μ + hs has density ∝ s on [max(0, hs − G), hs + G]
+        s0 = max(0.0, hs - gg)
+        s1 = gg + hs
+        mu = (math.sqrt(s0 * s0 + us * (s1 * s1 - s0 * s0)) - hs) * inv
+        mu = min(1.0, max(-1.0, mu))
+    else:
+        # G → 0: the bound is the constant hs, σ̂ uniform
+        nx = 0.0
+        ny = 0.0
+        nz = 1.0
+        mu = 2.0 * us - 1.0
+    st = math.sqrt(max(0.0, 1.0 - mu * mu))
+    # azimuth: (cos φ, sin φ) from a point of the unit disc by the double angle (von Neumann 1951)
+    while True:
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        c1 = 2.0 * float(r >> U32) * INV32 - 1.0
+        c2 = 2.0 * float(r & MASK32) * INV32 - 1.0
+        rho = c1 * c1 + c2 * c2
+        if (rho < 1.0) & (rho > 0.0):
+            break
+    irho = st / rho
+    cp = (c1 * c1 - c2 * c2) * irho
+    sp = 2.0 * c1 * c2 * irho
+    # orthonormal pair perpendicular to ĝ0 without a square root (Duff et al., JCGT 6, 1 (2017))
+    sg = math.copysign(1.0, nz)
+    fa = -1.0 / (sg + nz)
+    fb = nx * ny * fa
+    kx = mu * nx + cp * (1.0 + sg * nx * nx * fa) + sp * fb
+    ky = mu * ny + cp * (sg * fb) + sp * (sg + ny * ny * fa)
+    kz = mu * nz - cp * (sg * nx) - sp * ny
+    return kx, ky, kz, gg * mu + hs, r0, r1, r2, r3
 
 
 @njit(cache=True)
-def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
+def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, gmax, a, bcoef,
                 lcoef):
     """One step of group g, in cache: the pending drive correction and the two half-streams of its
     velocities (read from ``inp``, written to ``v`` at the same places) with the kinetic sums
@@ -294,10 +345,14 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     r0, r1, r2, r3 = _stream(seed, g, 2)
     u_n = np.uint64(size)
     u_n1 = np.uint64(max(size - 1, 1))
-    wg = wmax
-    # σ̂·g_shifted = σ̂·(V_i − V_j) − a σ̂_x σ̂_y ≤ |V_i − V_j| + |a|/2: a candidate whose acceptance
-    # level u w_max is above that bound is rejected before σ̂ is drawn
-    ha = 0.5 * abs(a)
+    gm = gmax
+    # NTC with the pair majorant W(G) (G = |V_i − V_j|): a candidate passes with probability
+    # W(G)/W(G_max), then σ̂ is drawn from the bound (G μ + |a|/2)_+ ≥ Θ(σ̂·g)(σ̂·g) (since
+    # σ̂·g = G μ − a σ̂_x σ̂_y and |σ̂_x σ̂_y| ≤ ½) and accepted with probability
+    # Θ(σ̂·g)(σ̂·g)/(G μ + |a|/2): together Θ(σ̂·g)(σ̂·g)/W(G_max) for a uniform σ̂
+    hs = 0.5 * abs(a)
+    h2 = hs * hs
+    wm = _majorant(gm, hs)
     cxx = 0.0
     cyy = 0.0
     czz = 0.0
@@ -321,29 +376,19 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         dvx = v[i, 0] - v[j, 0]
         dvy = v[i, 1] - v[j, 1]
         dvz = v[i, 2] - v[j, 2]
-        thr = u * wg
-        t = thr - ha
-        if (t > 0.0) & (t * t >= dvx * dvx + dvy * dvy + dvz * dvz):
+        g2 = dvx * dvx + dvy * dvy + dvz * dvz
+        if not _pair_passes(g2, u * wm, hs, h2):
             continue
-        # uniform unit vector σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss) (Marsaglia 1972)
-        while True:
-            r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-            u1 = 2.0 * float(r >> U32) * INV32 - 1.0
-            u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
-            ss = u1 * u1 + u2 * u2
-            if ss < 1.0:
-                break
-        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
-        if not _accepted(u1, u2, ss, dvx, dvy, dvz, a, thr):
-            continue
-        rr = 2.0 * math.sqrt(1.0 - ss)
-        kx = u1 * rr
-        ky = u2 * rr
-        kz = 1.0 - 2.0 * ss
-        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-        if x > wg:
-            wg = x
+        if g2 > gm * gm:
+            gm = math.sqrt(g2)
+            wm = _majorant(gm, hs)
             over += 1
+        kx, ky, kz, sb, r0, r1, r2, r3 = _propose(dvx, dvy, dvz, g2, hs, r0, r1, r2, r3)
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        # g = V_i − V_j − σ a σ̂_y x̂
+        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
+        if not x > float(r >> U11) * INV53 * sb:
+            continue
         b = bcoef * x
         jx = b * kx
         jy = b * ky
@@ -374,7 +419,7 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     gsum[g, 7] = dk
     gsum[g, 8] = ncoll
     gsum[g, 9] = over
-    gsum[g, 10] = wg
+    gsum[g, 10] = gm
 
 
 @njit(cache=True, inline="always")
@@ -484,7 +529,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n, chi, alpha, dt_mft, c0, fmax0 = prm[0], prm[1], prm[2], prm[3], prm[5], prm[6]
     drive = int(prm[4])
     renorm = prm[7] > 0.0
-    a, wmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
+    a, gmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
                                                        state[4], state[5], state[6], state[7],
                                                        state[8])
     bcoef = 0.5 * (1.0 + alpha)
@@ -509,12 +554,12 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
                 _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart)
             inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
-        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
+        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * _majorant(gmax, 0.5 * abs(a)) * dt + rem
         m = int(mreal)
         rem = mreal - m
         # --- per group, in cache: pending drive correction, streaming in two halves with the
         # kinetic sampling between, collisions (back into v) ---------------------------------------
-        drv = (scale, shx, shy, shz, h, wmax, a, bcoef, lcoef)
+        drv = (scale, shx, shy, shz, h, gmax, a, bcoef, lcoef)
         if par:
             _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv)
         else:
@@ -524,7 +569,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         for g in range(n_groups):
             for k in range(_GS):
                 tot[k] += gsum[g, k]
-            wmax = max(wmax, gsum[g, 10])
+            gmax = max(gmax, gsum[g, 10])
         acc[ACC_OVERMAX] += tot[9]
         cxx, cyy, czz, cxy, cxz, cyz, eloss, dk, ncoll = (tot[0], tot[1], tot[2], tot[3], tot[4],
                                                            tot[5], tot[6], tot[7], tot[8])
@@ -628,10 +673,10 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             rn = 1.0 / math.sqrt(t_cur)
             k_target *= rn * rn
             a *= rn
-            wmax *= rn
+            gmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    for k, x in enumerate((a, wmax, rem, scale, shx, shy, shz, brem, t_cur)):
+    for k, x in enumerate((a, gmax, rem, scale, shx, shy, shz, brem, t_cur)):
         state[k] = x
     for k, x in enumerate((s0, s1, s2, s3)):
         rng[k] = x

@@ -80,7 +80,7 @@ class DSMCReplica:
         a0 = s.lambda_start * 2.0 * math.pi * self.n * self.chi if s.shear_rate > 0 else 0.0
         self._state = np.zeros(K.STATE_SIZE)
         self._state[0] = a0
-        self._state[1] = 4.5 * math.sqrt(2.0) + a0
+        self._state[1] = 4.5 * math.sqrt(2.0)
         self._state[3] = 1.0
         self._state[8] = 1.0
         self._a0 = a0
