@@ -147,9 +147,9 @@ def _scatter_all(nn, seed, u_g, src, out, cnt):
 
 
 @njit(cache=True)
-def _groups_all(nn, m, seed, inp, v, gstart, gsum, h, wmax, a):
+def _groups_all(nn, m, seed, fresh, inp, v, gstart, gsum, h, gmax, a):
     for g in range(gstart.shape[0] - 1):
-        K._group_step(g, nn, m, seed, inp, v, gstart, gsum, 1.0, 0.0, 0.0, 0.0, h, wmax, a, 0.9,
+        K._group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, 1.0, 0.0, 0.0, 0.0, h, gmax, a, 0.9,
                     0.09)
 
 
@@ -170,9 +170,9 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
     rep.advance(max(2, int(2.0 / dt)))
     w_buf, cnt, gstart, gsum = rep._work
     st, prm = rep._state, rep._prm
-    a, wmax = st[0], st[1]
+    a, gmax = st[0], st[1]
     dts = prm[3] / (4.0 * math.sqrt(math.pi) * prm[0] * prm[1] * math.sqrt(st[8]))
-    m = int(0.5 * n * prm[0] * prm[1] * 4.0 * math.pi * wmax * dts)
+    m = int(0.5 * n * prm[0] * prm[1] * 4.0 * math.pi * K._majorant(gmax, 0.5 * abs(a)) * dts)
     u_g = np.uint64(cnt.shape[1])
     reps = max(1, int(work / n / 4))
     seed = np.uint64(12345)
@@ -197,8 +197,8 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
             # a re-sort every SORT_EVERY steps: its share of one step
             t["count"] /= K.SORT_EVERY
             t["scatter"] /= K.SORT_EVERY
-        inp = w_buf if many else v
-        t["stream"] = cpu(lambda: [_groups_all(n, 0, seed, inp, v, gstart, gsum, 0.0, wmax, a)
+        # the streaming in place (three steps in four; a re-sort step streams from the buffer)
+        t["stream"] = cpu(lambda: [_groups_all(n, 0, seed, False, v, v, gstart, gsum, 0.0, gmax, a)
                                    for _ in range(reps)]) / reps
         # the collisions from the same velocities every time (without the anti-drag, repeated
         # passes would cool the gas, and a cold gas rejects its candidates early and cheaply)
@@ -206,7 +206,8 @@ def profile(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
         tg = 0.0
         for r in range(reps):
             v[:] = v0
-            tg += cpu(_groups_all, n, m, seed + np.uint64(r), v, v, gstart, gsum, 0.0, wmax, a)
+            tg += cpu(_groups_all, n, m, seed + np.uint64(r), False, v, v, gstart, gsum, 0.0,
+                      gmax, a)
         t["collide"] = tg / reps - t["stream"]
         acc = np.zeros(K.ACC_SIZE)
         t["step"] = cpu(K.run_steps, v, reps, st, prm, acc, rep._rng, rep._work) / reps

@@ -292,16 +292,12 @@ def _propose(dvx, dvy, dvz, g2, hs, r0, r1, r2, r3):
     return kx, ky, kz, gg * mu + hs, r0, r1, r2, r3
 
 
-@njit(cache=True)
-def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, gmax, a, bcoef,
-                lcoef):
-    """One step of group g, in cache: the pending drive correction and the two half-streams of its
-    velocities (read from ``inp``, written to ``v`` at the same places) with the kinetic sums
-    between, then its NTC candidates (its share of the step's m by size) and their collisions;
-    the sums into gsum[g]."""
-    base = gstart[g]
-    end = gstart[g + 1]
-    size = end - base
+@njit(cache=True, inline="always")
+def _stream_body(src, dst, scale, shx, shy, shz, h, out):
+    """The pending drive correction V → scale (V − shift) and the two half-streams
+    V_x → V_x − h V_y of the velocities ``src`` (flat x, y, z triples) into ``dst``, with the
+    kinetic sums at mid-stream into out[0:7] (Σ V_a V_b: xx, yy, zz, xy, xz, yz; Σ V⁴) and the
+    total momentum after streaming into out[7:10]."""
     sxx = 0.0
     syy = 0.0
     szz = 0.0
@@ -312,10 +308,10 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, g
     mx = 0.0
     my = 0.0
     mz = 0.0
-    for p in range(base, end):
-        vy = scale * (inp[p, 1] - shy)
-        vz = scale * (inp[p, 2] - shz)
-        vx = scale * (inp[p, 0] - shx) - h * vy
+    for p in range(src.shape[0] // 3):
+        vy = scale * (src[3 * p + 1] - shy)
+        vz = scale * (src[3 * p + 2] - shz)
+        vx = scale * (src[3 * p] - shx) - h * vy
         sxx += vx * vx
         syy += vy * vy
         szz += vz * vz
@@ -328,19 +324,50 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, g
         mx += vx
         my += vy
         mz += vz
-        v[p, 0] = vx
-        v[p, 1] = vy
-        v[p, 2] = vz
-    gsum[g, 11] = sxx
-    gsum[g, 12] = syy
-    gsum[g, 13] = szz
-    gsum[g, 14] = sxy
-    gsum[g, 15] = sxz
-    gsum[g, 16] = syz
-    gsum[g, 17] = s4
-    gsum[g, 18] = mx
-    gsum[g, 19] = my
-    gsum[g, 20] = mz
+        dst[3 * p] = vx
+        dst[3 * p + 1] = vy
+        dst[3 * p + 2] = vz
+    out[0] = sxx
+    out[1] = syy
+    out[2] = szz
+    out[3] = sxy
+    out[4] = sxz
+    out[5] = syz
+    out[6] = s4
+    out[7] = mx
+    out[8] = my
+    out[9] = mz
+
+
+# The streaming pass vectorises (SIMD) only with its sums reassociated and with the source and
+# destination either distinct or visibly the same array: two entry points.  The reassociated sums
+# are still the same for every thread count (one compiled loop over the same groups).
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _stream_copy(src, dst, scale, shx, shy, shz, h, out):
+    _stream_body(src, dst, scale, shx, shy, shz, h, out)
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _stream_inplace(x, scale, shx, shy, shz, h, out):
+    _stream_body(x, x, scale, shx, shy, shz, h, out)
+
+
+@njit(cache=True)
+def _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, scale, shx, shy, shz, h, gmax, a,
+                bcoef, lcoef):
+    """One step of group g, in cache: the pending drive correction and the two half-streams of its
+    velocities (read from ``inp`` if ``fresh``, else from ``v``, written to ``v`` at the same
+    places) with the kinetic sums between, then its NTC candidates (its share of the step's m by size) and their collisions;
+    the sums into gsum[g]."""
+    base = gstart[g]
+    end = gstart[g + 1]
+    size = end - base
+    out = gsum[g, 11:21]
+    if fresh:
+        _stream_copy(inp.reshape(-1)[3 * base:3 * end], v.reshape(-1)[3 * base:3 * end], scale,
+                     shx, shy, shz, h, out)
+    else:
+        _stream_inplace(v.reshape(-1)[3 * base:3 * end], scale, shx, shy, shz, h, out)
     mg = (m * end) // nn - (m * base) // nn
     r0, r1, r2, r3 = _stream(seed, g, 2)
     u_n = np.uint64(size)
@@ -459,15 +486,15 @@ def _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart):
 
 
 @njit(cache=True, parallel=True)
-def _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv):
+def _groups_parallel(nn, m, seed, fresh, inp, v, gstart, gsum, drv):
     for g in prange(gsum.shape[0]):
-        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+        _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, *drv)
 
 
 @njit(cache=True)
-def _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv):
+def _groups_serial(nn, m, seed, fresh, inp, v, gstart, gsum, drv):
     for g in range(gsum.shape[0]):
-        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+        _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, *drv)
 
 
 def workspace(n: int) -> tuple:
@@ -546,13 +573,12 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         h = 0.5 * a * dt
         # --- a random group for every particle: counted per chunk, the destination offsets
         # (group-major, chunks in order), and the scatter into the scratch buffer ----------------
-        inp = v
-        if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
+        fresh = n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn)
+        if fresh:
             if par:
                 _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart)
             else:
                 _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart)
-            inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
         mreal = 0.5 * nn * n * chi * 4.0 * math.pi * _majorant(gmax, 0.5 * abs(a)) * dt + rem
         m = int(mreal)
@@ -561,9 +587,9 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         # kinetic sampling between, collisions (back into v) ---------------------------------------
         drv = (scale, shx, shy, shz, h, gmax, a, bcoef, lcoef)
         if par:
-            _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv)
+            _groups_parallel(nn, m, seed, fresh, w_buf, v, gstart, gsum, drv)
         else:
-            _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv)
+            _groups_serial(nn, m, seed, fresh, w_buf, v, gstart, gsum, drv)
         # the group sums in group order (whatever the thread count); column 10 is a maximum
         tot[:] = 0.0
         for g in range(n_groups):
