@@ -289,31 +289,6 @@ def test_thresholds_from_dsmc_vs_theory(drive):
             assert r0 is not None and abs(r0 - th[part]) < 0.02
 
 
-def test_square_root_free_acceptance_is_the_direct_test():
-    # the collision test of the kernel decides σ̂·g ≥ thr from signs and squares; here the direct
-    # σ̂·g with σ̂ built by its square root (Marsaglia's map from the unit disc), on random
-    # directions, relative velocities, shear rates and thresholds around the boundary; the two
-    # may differ only where σ̂·g and thr agree to rounding
-    rng = np.random.default_rng(5)
-    n = 40_000
-    u1, u2 = rng.uniform(-1, 1, (2, 4 * n))
-    keep = u1 * u1 + u2 * u2 < 1.0
-    u1, u2 = u1[keep][:n], u2[keep][:n]
-    ss = u1 * u1 + u2 * u2
-    g = rng.normal(size=(n, 3)) * rng.choice([0.01, 1.0, 3.0], size=(n, 1))
-    a = rng.choice([0.0, 0.4, -2.0, 10.0], size=n)
-    rr = 2.0 * np.sqrt(1.0 - ss)
-    kx, ky, kz = u1 * rr, u2 * rr, 1.0 - 2.0 * ss
-    x = kx * (g[:, 0] - a * ky) + ky * g[:, 1] + kz * g[:, 2]
-    thr = np.abs(x) * rng.choice([0.5, 0.999, 1.001, 2.0], size=n) + 1e-3 * rng.random(n)
-    got = np.array([K._accepted(u1[k], u2[k], ss[k], g[k, 0], g[k, 1], g[k, 2], a[k], thr[k])
-                    for k in range(n)])
-    want = x >= thr
-    assert want.sum() > 0.2 * n and (~want).sum() > 0.2 * n
-    differ = got != want
-    assert not np.any(differ & (np.abs(x - thr) > 1e-12 * (1.0 + np.abs(x) + np.abs(thr))))
-
-
 def test_results_do_not_depend_on_the_thread_count():
     # random streams per chunk/group and partial sums combined in a fixed order: the same seed
     # gives bit-identical velocities and accumulators on one and on two threads (N spans several

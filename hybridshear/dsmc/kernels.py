@@ -11,28 +11,33 @@ One time step δt is
 2. streaming: V_x → V_x − a V_y δt, exact, done in two halves with the kinetic pressure tensor
    P^k = n⟨VV⟩ sampled in between (the symmetric point of the step, so the O(δt) splitting error of
    the stress cancels);
-3. collisions: NTC candidate pairs (i, j) and a uniform σ̂ (pointing from i to j), the shifted relative
+3. collisions: NTC candidate pairs (i, j) and σ̂ (pointing from i to j), the shifted relative
    velocity g = V_i − V_j − σ a σ̂_y x̂ (the partner sits at r + σσ̂ where the flow is faster by a σ σ̂_y),
-   acceptance Θ(σ̂·g)(σ̂·g)/w_max with an adaptive majorant w_max, and the direct collision
+   acceptance Θ(σ̂·g)(σ̂·g)/W_max for a uniform σ̂, and the direct collision
    V_i' = V_i − b σ̂, V_j' = V_j + b σ̂ with b = (1 + α)/2 (σ̂·g).  The collisional transfer
    P^c_ab = n/(N δt) Σ σ σ̂_a b σ̂_b is summed over the step's collisions; the energy lost to
    inelasticity is Σ (1 − α²)/4 (σ̂·g)² (the rest of ΔK is the collisional viscous heating −a P^c_xy);
 4. BGK-like term (drive ``bgk``): a fraction ζδt/2 of the particles redrawn from
    f0 = f_MB [1 + c S2(ξ²)] at the current temperature.
 
-The number of candidates per step is ½ N n σ² χ 4π w_max δt (the σ̂ integral runs over the whole
+The acceptance is drawn in two stages (rejection from a pair majorant): with G = |V_i − V_j|,
+μ = σ̂·(V_i − V_j)/G and h = |a|/2, σ̂·g = G μ − a σ̂_x σ̂_y ≤ G μ + h, so Θ(σ̂·g)(σ̂·g) ≤ (G μ + h)_+,
+whose mean over σ̂ is W(G) = (G + h)²/(4G) for G > h (else h).  A candidate passes with
+probability W(G)/W_max, W_max = W(G_max) for an adaptive majorant G_max of G; σ̂ is then drawn
+with density ∝ (G μ + h)_+ and accepted with probability Θ(σ̂·g)(σ̂·g)/(G μ + h).  The product is
+the acceptance above, at about a quarter of the candidates of a majorant of σ̂·g itself.
+The number of candidates per step is ½ N n σ² χ 4π W_max δt (the σ̂ integral runs over the whole
 sphere), the collision frequency is then that of the Enskog operator σ² χ n ∫dV1 ∫dσ̂ Θ(σ̂·g)(σ̂·g) f.
-Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
+Since T grows without bound in the driven runs, velocities, a and G_max are divided by √T whenever
 T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
 
 Speed: the particles are re-sorted every few steps into random groups of ~8192 (a counting sort)
 and the candidates of a step are drawn within the groups; each group is streamed and collided
-while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
-candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
-|V_i − V_j| + |a|/2 of σ̂·g (most are), and the others are tested without the square root of
-σ̂, which only the accepted ones build.  Chunks and groups run in parallel over Numba threads,
-with random streams per chunk/group and partial sums combined in a fixed order, so that results
-do not depend on the number of threads.
+while it sits in cache (one pass over the velocities per step, two on a re-sort step).  The
+streaming pass is vectorised (its sums reassociated); the first stage of the acceptance needs no
+square root, and only the candidates that pass it (about 1 in 3) draw σ̂.  Chunks and groups run
+in parallel over Numba threads, with random streams per chunk/group and partial sums combined in a
+fixed order, so that results do not depend on the number of threads.
 """
 from __future__ import annotations
 
@@ -59,7 +64,7 @@ ACC_ZETA = 18       # ζ/ν_M with ν_M = 4√π n σ² χ √T: inelastic cooli
 ACC_NUC = 19        # measured collision frequency / ν_M
 ACC_CPP = 20        # collisions per particle (sum, not divided by steps)
 ACC_BGK = 21        # particles redrawn by the BGK-like term (count)
-ACC_OVERMAX = 22    # candidates with σ̂·g above the majorant (w_max raised)
+ACC_OVERMAX = 22    # candidates with |V_i − V_j| above the majorant (G_max raised)
 ACC_MOMENTUM = 23   # largest |mean velocity| removed by the driven runs (rounding level), max
 ACC_SIZE = 24
 STATE_SIZE = 10
@@ -237,13 +242,13 @@ def _majorant(gm, hs):
 
 @njit(cache=True, inline="always")
 def _pair_passes(g2, y, hs, h2):
-    """Whether W(G) > y (:func:`_majorant`, G² = g2, h2 = hs²), decided without the square
-    root: for G > hs, W > y ⇔ G² + hs² > (4y − 2hs) G, true when 4y − 2hs ≤ 0 and otherwise
-    decided by squaring both (positive) sides; for G ≤ hs, W = hs."""
+    """Whether W(G) > y (:func:`_majorant`, G² = g2, h2 = hs², y ≥ 0), decided without the square
+    root: for G > hs, W > y ⇔ G² + hs² > c G with c = 4y − 2hs, ⇔ (G² + hs²)² > c² G² (for c < 0
+    both hold: |c| ≤ 2hs and G² + hs² ≥ 2 hs G); for G ≤ hs, W = hs."""
     c = 4.0 * y - 2.0 * hs
     q = g2 + h2
     big = g2 > h2
-    return (big & ((c <= 0.0) | (q * q > c * c * g2))) | ((~big) & (hs > y))
+    return (big & (q * q > c * c * g2)) | ((~big) & (hs > y))
 
 
 @njit(cache=True, inline="always")
@@ -529,10 +534,11 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         must be zero.
     n_steps : int
     state : ndarray, shape (STATE_SIZE,)
-        Scalars carried between calls: [a, w_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
+        Scalars carried between calls: [a, G_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
         bgk_remainder, T, steps done].  ``a`` is the shear rate in the current velocity units
-        (divided by the same factor as the velocities when they are renormalised);
-        ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
+        (divided by the same factor as the velocities when they are renormalised); ``G_max`` the
+        majorant of the relative speed |V_i − V_j| of a candidate pair (raised when a pair
+        exceeds it); ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
         temperature after that correction.
     prm : ndarray, shape (8,)
         Constants [n, chi, alpha, dt_mft, drive, c_f0, fmax_f0, renormalise].  ``dt_mft`` is δt in
