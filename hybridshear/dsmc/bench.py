@@ -2,7 +2,10 @@
 
 With one thread (``--threads 1``) the time is the CPU time of the process (one core); with more
 threads the wall time counts (and the CPU time is printed beside it).  ``--against FILE`` prints the
-ratio to a saved earlier bench (``--json FILE``).
+ratio to a saved earlier bench (``--json FILE``).  ``--kernels-from FILE`` times another version
+of :mod:`hybridshear.dsmc.kernels` (e.g. main's ``kernels.py`` copied elsewhere) against this one
+in one process, their calls alternated on copies of one state, and prints medians, quartiles and
+the median ratio (the only fair before/after on a shared machine).
 
 Each measurement advances a driven USF (φ = 0.2, α = 0.8, anti-drag, δt = 0.1 mean free times
 unless changed) by a fixed number of steps after a warm-up that also compiles the kernels.
@@ -36,6 +39,9 @@ def add_arguments(p) -> None:
     p.add_argument("--against", metavar="FILE", help="compare with an earlier --json FILE")
     p.add_argument("--profile", action="store_true",
                    help="time the passes of a step separately (one thread) instead")
+    p.add_argument("--kernels-from", dest="kernels_from", metavar="FILE", default=None,
+                   help="another kernels.py: time it against this one, alternated in one process "
+                        "(first thread count of --threads; CPU time on one thread)")
 
 
 def measure(n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
@@ -123,6 +129,55 @@ def _speeds(ns, sizes, threads, against) -> list[dict]:
             print(line, flush=True)
     print(f"done; {_load()}")
     return out
+
+
+# ------------------------------------------------------------------- one-process A/B --
+def _load_kernels(path: str):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("hybridshear_dsmc_kernels_other", path)
+    if spec is None:
+        raise OSError(f"cannot import {path}")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _quartiles(x: list[float]) -> tuple[float, float, float]:
+    q = statistics.quantiles(x, n=4) if len(x) > 1 else [x[0]] * 3
+    return q[0], statistics.median(x), q[2]
+
+
+def alternate(other, n: int, phi: float, e_n: float, drive: str, dt: float, work: float,
+              rounds: int, threads: int = 1) -> dict:
+    """ns per particle-step of ``run_steps`` of the kernels module ``other`` and of this package's,
+    on copies of one warmed-up state, called alternately (ABBA order) ``rounds`` times each."""
+    import numba
+
+    from hybridshear.dsmc.scene import DSMCScene
+    from hybridshear.dsmc.simulation import DSMCReplica
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    clock = time.process_time if threads == 1 else time.perf_counter
+    rep = DSMCReplica(DSMCScene(phi=phi, e_n=e_n, n_particles=n, drive=drive, dt=dt), 0)
+    rep.advance(max(2, int(2.0 / dt)))
+    steps = max(K.SORT_EVERY, int(work / n) // K.SORT_EVERY * K.SORT_EVERY)
+    sides = {}
+    for name, mod in (("other", other), ("this", K)):
+        st = (rep._v.copy(), rep._state.copy(), rep._prm.copy(), np.zeros(K.ACC_SIZE),
+              rep._rng.copy(), mod.workspace(n))
+        mod.run_steps(st[0], K.SORT_EVERY, *st[1:])  # compile, settle the majorant
+        sides[name] = (mod, st)
+    t = {"other": [], "this": []}
+    for r in range(rounds):
+        for name in (("other", "this") if r % 2 == 0 else ("this", "other")):
+            mod, st = sides[name]
+            c = clock()
+            mod.run_steps(st[0], steps, *st[1:])
+            t[name].append(1e9 * (clock() - c) / (steps * n))
+    ratio = [a / b for a, b in zip(t["other"], t["this"])]
+    return {"n_particles": n, "threads": threads, "steps": steps, "rounds": rounds,
+            "other_ns": _quartiles(t["other"]), "this_ns": _quartiles(t["this"]),
+            "ratio_other_over_this": _quartiles(ratio)}
 
 
 # ------------------------------------------------------------------------------ profile --
@@ -261,7 +316,26 @@ def main(ns) -> int:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"--against={ns.against!r} is invalid: allowed a DSMC bench JSON "
                              f"file ({exc})") from None
-    if ns.profile:
+    if ns.kernels_from:
+        try:
+            other = _load_kernels(ns.kernels_from)
+        except (OSError, ImportError, SyntaxError) as exc:
+            raise InputError(f"--kernels-from={ns.kernels_from!r} is invalid: allowed a DSMC "
+                             f"kernels.py ({exc})") from None
+        print(f"{ns.kernels_from} (other) against this package's kernels, alternated in one "
+              f"process, {ns.repeats} rounds each; {'CPU' if threads[0] == 1 else 'wall'} time, "
+              f"{threads[0]} thread(s); {_load()}", flush=True)
+        out = []
+        for n in sizes:
+            m = alternate(other, n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, ns.repeats,
+                          threads[0])
+            out.append(m)
+            (o1, o, o3), (t1, t, t3), (r1, r, r3) = (m["other_ns"], m["this_ns"],
+                                                     m["ratio_other_over_this"])
+            print(f"dsmc N={n:>9d}: other {o:6.2f} ns per particle-step (IQR {o1:.2f}-{o3:.2f}), "
+                  f"this {t:6.2f} ({t1:.2f}-{t3:.2f}); other/this median {r:.3f} "
+                  f"(IQR {r1:.3f}-{r3:.3f}); {_load()}", flush=True)
+    elif ns.profile:
         out = [profile(n, ns.phi, ns.e_n, ns.drive, ns.dt, ns.work, ns.repeats) for n in sizes]
         for pr in out:
             _print_profile(pr)
