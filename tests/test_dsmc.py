@@ -292,18 +292,18 @@ def test_thresholds_from_dsmc_vs_theory(drive):
 def test_results_do_not_depend_on_the_thread_count():
     # random streams per chunk/group and partial sums combined in a fixed order: the same seed
     # gives bit-identical velocities and accumulators on one and on two threads (N spans several
-    # groups and chunks of the kernel, and is large enough for its parallel passes; the 6 steps
-    # include a re-sort)
+    # groups and chunks of the kernel, and is large enough for its parallel passes; the 10 steps
+    # include a re-sort after the first)
     import numba
     n = max(5 * K.GROUP, K.PARALLEL_MIN)
-    assert 6 > K.SORT_EVERY
+    assert 10 > K.SORT_EVERY
     assert n > 2 * K.CHUNK
     out = []
     for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
         numba.set_num_threads(threads)
         r = _replica(n_particles=n, shear_rate=1.0, lambda_start=0.3, lambda_window=0.2,
                      lambda_end=0.1, drive="bgk")
-        rows = [r.advance(3) for _ in range(2)]
+        rows = [r.advance(5) for _ in range(2)]
         out.append((r.velocities, np.array(rows)))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert np.array_equal(out[0][0], out[1][0])

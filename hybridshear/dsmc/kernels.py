@@ -31,7 +31,7 @@ sphere), the collision frequency is then that of the Enskog operator σ² χ n �
 Since T grows without bound in the driven runs, velocities, a and G_max are divided by √T whenever
 T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
 
-Speed: the particles are re-sorted every few steps into random groups of ~8192 (a counting sort)
+Speed: the particles are re-sorted every few steps into random groups of ~16384 (a counting sort)
 and the candidates of a step are drawn within the groups; each group is streamed and collided
 while it sits in cache (one pass over the velocities per step, two on a re-sort step).  The
 streaming pass is vectorised (its sums reassociated); the first stage of the acceptance needs no
@@ -168,15 +168,16 @@ def sample_f0(temperature, c, fmax):
 
 
 #: particles per collision group (the pairs of a step are drawn within groups of about this size,
-#: 192 kB of velocities: they stay in the core's L2 cache)
-GROUP = 8192
+#: 384 kB of velocities: they stay in a 512 kB L2 cache; twice the groups of 8192 re-sorted half as
+#: often, the same chance for a pair to meet again, 6-9 % faster at N = 1e5-1e6 on AMD EPYC)
+GROUP = 16384
 #: particles per chunk of the sorting pass (the unit of parallel work there)
 CHUNK = 16384
 #: smallest N whose passes run in parallel (below, one step is too short to share out: the threads
 #: would mostly wait for each other, above all on a loaded machine); results do not depend on it
 PARALLEL_MIN = 100_000
 #: steps between two re-sorts into new random groups (the step count is kept in state[9])
-SORT_EVERY = 4
+SORT_EVERY = 8
 #: columns of the per-group sums: 0–5 collisional transfer (xx, yy, zz, xy, xz, yz), 6 energy lost,
 #: 7 ΔK of the collisions, 8 collisions, 9 majorant raised, 10 the group's majorant, 11–16 kinetic
 #: sums Σ V_a V_b at mid-stream, 17 Σ V⁴, 18–20 total momentum after streaming
