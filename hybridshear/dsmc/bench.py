@@ -133,11 +133,20 @@ def _speeds(ns, sizes, threads, against) -> list[dict]:
 
 # ------------------------------------------------------------------- one-process A/B --
 def _load_kernels(path: str):
+    """The module at ``path``, imported under its file name (Numba's cache of its kernels records
+    the module's name and imports it again on loading)."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location("hybridshear_dsmc_kernels_other", path)
+    import sys
+    from pathlib import Path
+    name = Path(path).stem
+    if name in sys.modules:
+        raise ImportError(f"a module named {name!r} is already imported: copy the file under "
+                          f"another name")
+    spec = importlib.util.spec_from_file_location(name, path)
     if spec is None:
         raise OSError(f"cannot import {path}")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
     spec.loader.exec_module(mod)
     return mod
 

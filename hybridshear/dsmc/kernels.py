@@ -25,7 +25,8 @@ The acceptance is drawn in two stages (rejection from a pair majorant): with G =
 whose mean over σ̂ is W(G) = (G + h)²/(4G) for G > h (else h).  A candidate passes with
 probability W(G)/W_max, W_max = W(G_max) for an adaptive majorant G_max of G; σ̂ is then drawn
 with density ∝ (G μ + h)_+ and accepted with probability Θ(σ̂·g)(σ̂·g)/(G μ + h).  The product is
-the acceptance above, at about a quarter of the candidates of a majorant of σ̂·g itself.
+the acceptance above, with under a third of the candidates of a majorant of σ̂·g itself (0.2
+instead of 0.66 per particle-step at δt = 0.1 mean free times).
 The number of candidates per step is ½ N n σ² χ 4π W_max δt (the σ̂ integral runs over the whole
 sphere), the collision frequency is then that of the Enskog operator σ² χ n ∫dV1 ∫dσ̂ Θ(σ̂·g)(σ̂·g) f.
 Since T grows without bound in the driven runs, velocities, a and G_max are divided by √T whenever
