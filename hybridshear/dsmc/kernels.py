@@ -11,28 +11,34 @@ One time step δt is
 2. streaming: V_x → V_x − a V_y δt, exact, done in two halves with the kinetic pressure tensor
    P^k = n⟨VV⟩ sampled in between (the symmetric point of the step, so the O(δt) splitting error of
    the stress cancels);
-3. collisions: NTC candidate pairs (i, j) and a uniform σ̂ (pointing from i to j), the shifted relative
+3. collisions: NTC candidate pairs (i, j) and σ̂ (pointing from i to j), the shifted relative
    velocity g = V_i − V_j − σ a σ̂_y x̂ (the partner sits at r + σσ̂ where the flow is faster by a σ σ̂_y),
-   acceptance Θ(σ̂·g)(σ̂·g)/w_max with an adaptive majorant w_max, and the direct collision
+   acceptance Θ(σ̂·g)(σ̂·g)/W_max for a uniform σ̂, and the direct collision
    V_i' = V_i − b σ̂, V_j' = V_j + b σ̂ with b = (1 + α)/2 (σ̂·g).  The collisional transfer
    P^c_ab = n/(N δt) Σ σ σ̂_a b σ̂_b is summed over the step's collisions; the energy lost to
    inelasticity is Σ (1 − α²)/4 (σ̂·g)² (the rest of ΔK is the collisional viscous heating −a P^c_xy);
 4. BGK-like term (drive ``bgk``): a fraction ζδt/2 of the particles redrawn from
    f0 = f_MB [1 + c S2(ξ²)] at the current temperature.
 
-The number of candidates per step is ½ N n σ² χ 4π w_max δt (the σ̂ integral runs over the whole
+The acceptance is drawn in two stages (rejection from a pair majorant): with G = |V_i − V_j|,
+μ = σ̂·(V_i − V_j)/G and h = |a|/2, σ̂·g = G μ − a σ̂_x σ̂_y ≤ G μ + h, so Θ(σ̂·g)(σ̂·g) ≤ (G μ + h)_+,
+whose mean over σ̂ is W(G) = (G + h)²/(4G) for G > h (else h).  A candidate passes with
+probability W(G)/W_max, W_max = W(G_max) for an adaptive majorant G_max of G; σ̂ is then drawn
+with density ∝ (G μ + h)_+ and accepted with probability Θ(σ̂·g)(σ̂·g)/(G μ + h).  The product is
+the acceptance above, with under a third of the candidates of a majorant of σ̂·g itself (0.2
+instead of 0.66 per particle-step at δt = 0.1 mean free times).
+The number of candidates per step is ½ N n σ² χ 4π W_max δt (the σ̂ integral runs over the whole
 sphere), the collision frequency is then that of the Enskog operator σ² χ n ∫dV1 ∫dσ̂ Θ(σ̂·g)(σ̂·g) f.
-Since T grows without bound in the driven runs, velocities, a and w_max are divided by √T whenever
+Since T grows without bound in the driven runs, velocities, a and G_max are divided by √T whenever
 T leaves [1/2, 2] (the dynamics is scale free; all outputs are ratios).
 
-Speed: the particles are re-sorted every few steps into random groups of ~8192 (a counting sort)
+Speed: the particles are re-sorted every few steps into random groups of ~16384 (a counting sort)
 and the candidates of a step are drawn within the groups; each group is streamed and collided
-while it sits in cache (one pass over the velocities per step, two on a re-sort step).  A
-candidate is rejected before σ̂ is drawn when its acceptance level is above the bound
-|V_i − V_j| + |a|/2 of σ̂·g (most are), and the others are tested without the square root of
-σ̂, which only the accepted ones build.  Chunks and groups run in parallel over Numba threads,
-with random streams per chunk/group and partial sums combined in a fixed order, so that results
-do not depend on the number of threads.
+while it sits in cache (one pass over the velocities per step, two on a re-sort step).  The
+streaming pass is vectorised (its sums reassociated); the first stage of the acceptance needs no
+square root, and only the candidates that pass it (about 1 in 3) draw σ̂.  Chunks and groups run
+in parallel over Numba threads, with random streams per chunk/group and partial sums combined in a
+fixed order, so that results do not depend on the number of threads.
 """
 from __future__ import annotations
 
@@ -59,7 +65,7 @@ ACC_ZETA = 18       # ζ/ν_M with ν_M = 4√π n σ² χ √T: inelastic cooli
 ACC_NUC = 19        # measured collision frequency / ν_M
 ACC_CPP = 20        # collisions per particle (sum, not divided by steps)
 ACC_BGK = 21        # particles redrawn by the BGK-like term (count)
-ACC_OVERMAX = 22    # candidates with σ̂·g above the majorant (w_max raised)
+ACC_OVERMAX = 22    # candidates with |V_i − V_j| above the majorant (G_max raised)
 ACC_MOMENTUM = 23   # largest |mean velocity| removed by the driven runs (rounding level), max
 ACC_SIZE = 24
 STATE_SIZE = 10
@@ -163,15 +169,16 @@ def sample_f0(temperature, c, fmax):
 
 
 #: particles per collision group (the pairs of a step are drawn within groups of about this size,
-#: 192 kB of velocities: they stay in the core's L2 cache)
-GROUP = 8192
+#: 384 kB of velocities: they stay in a 512 kB L2 cache; twice the groups of 8192 re-sorted half as
+#: often, the same chance for a pair to meet again, 6-9 % faster at N = 1e5-1e6 on AMD EPYC)
+GROUP = 16384
 #: particles per chunk of the sorting pass (the unit of parallel work there)
 CHUNK = 16384
 #: smallest N whose passes run in parallel (below, one step is too short to share out: the threads
 #: would mostly wait for each other, above all on a loaded machine); results do not depend on it
 PARALLEL_MIN = 100_000
 #: steps between two re-sorts into new random groups (the step count is kept in state[9])
-SORT_EVERY = 4
+SORT_EVERY = 8
 #: columns of the per-group sums: 0–5 collisional transfer (xx, yy, zz, xy, xz, yz), 6 energy lost,
 #: 7 ΔK of the collisions, 8 collisions, 9 majorant raised, 10 the group's majorant, 11–16 kinetic
 #: sums Σ V_a V_b at mid-stream, 17 Σ V⁴, 18–20 total momentum after streaming
@@ -227,30 +234,77 @@ def _chunk_scatter(c, nn, seed, u_g, src, out, cnt):
 
 
 @njit(cache=True, inline="always")
-def _accepted(u1, u2, ss, gx, gy, gz, a, thr):
-    """Whether x = σ̂·g ≥ thr (thr > 0) for σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss), and
-    g = (gx − a σ̂_y, gy, gz), decided without the square root: x = rr p + q with
-    p = u1 gx + u2 gy and q = σ̂_z gz − a σ̂_x σ̂_y, and rr p ≥ thr − q by the signs and squares.
-    (Only the accepted candidates then build σ̂: 1 in 4 of those that reach this test.)"""
-    q4 = 4.0 * (1.0 - ss)
-    pp = u1 * gx + u2 * gy
-    rq = thr - ((1.0 - 2.0 * ss) * gz - a * q4 * u1 * u2)
-    lhs = q4 * pp * pp
-    rhs = rq * rq
-    return (((pp >= 0.0) & ((rq <= 0.0) | (lhs >= rhs)))
-            | ((pp < 0.0) & (rq <= 0.0) & (lhs <= rhs)))
+def _majorant(gm, hs):
+    """W(G) = ½∫_{−1}^{1} dμ (Gμ + hs)_+, the mean over σ̂ of the bound (G μ + hs)_+ of
+    Θ(σ̂·g)(σ̂·g), μ = σ̂·ĝ0, for a relative speed G = |V_i − V_j| and hs = |a|/2."""
+    if gm > hs:
+        return (gm + hs) * (gm + hs) / (4.0 * gm)
+    return hs
 
 
-@njit(cache=True)
-def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, wmax, a, bcoef,
-                lcoef):
-    """One step of group g, in cache: the pending drive correction and the two half-streams of its
-    velocities (read from ``inp``, written to ``v`` at the same places) with the kinetic sums
-    between, then its NTC candidates (its share of the step's m by size) and their collisions;
-    the sums into gsum[g]."""
-    base = gstart[g]
-    end = gstart[g + 1]
-    size = end - base
+@njit(cache=True, inline="always")
+def _pair_passes(g2, y, hs, h2):
+    """Whether W(G) > y (:func:`_majorant`, G² = g2, h2 = hs², y ≥ 0), decided without the square
+    root: for G > hs, W > y ⇔ G² + hs² > c G with c = 4y − 2hs, ⇔ (G² + hs²)² > c² G² (for c < 0
+    both hold: |c| ≤ 2hs and G² + hs² ≥ 2 hs G); for G ≤ hs, W = hs."""
+    c = 4.0 * y - 2.0 * hs
+    q = g2 + h2
+    big = g2 > h2
+    return (big & (q * q > c * c * g2)) | ((~big) & (hs > y))
+
+
+@njit(cache=True, inline="always")
+def _propose(dvx, dvy, dvz, g2, hs, r0, r1, r2, r3):
+    """A direction σ̂ with density ∝ (G μ + hs)_+ over the sphere, μ = σ̂·ĝ0, ĝ0 = (V_i − V_j)/G,
+    G² = g2: μ by inverting its linear distribution, the azimuth uniform about ĝ0.
+    Returns (σ̂, G μ + hs, new random state)."""
+    gg = math.sqrt(g2)
+    r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+    us = float(r >> U11) * INV53
+    if gg > 1e-12 * hs:
+        inv = 1.0 / gg
+        nx = dvx * inv
+        ny = dvy * inv
+        nz = dvz * inv
+        # s = G μ + hs has density ∝ s on [max(0, hs − G), hs + G]
+        s0 = max(0.0, hs - gg)
+        s1 = gg + hs
+        mu = (math.sqrt(s0 * s0 + us * (s1 * s1 - s0 * s0)) - hs) * inv
+        mu = min(1.0, max(-1.0, mu))
+    else:
+        # G → 0: the bound is the constant hs, σ̂ uniform
+        nx = 0.0
+        ny = 0.0
+        nz = 1.0
+        mu = 2.0 * us - 1.0
+    st = math.sqrt(max(0.0, 1.0 - mu * mu))
+    # azimuth: (cos φ, sin φ) from a point of the unit disc by the double angle (von Neumann 1951)
+    while True:
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        c1 = 2.0 * float(r >> U32) * INV32 - 1.0
+        c2 = 2.0 * float(r & MASK32) * INV32 - 1.0
+        rho = c1 * c1 + c2 * c2
+        if (rho < 1.0) & (rho > 0.0):
+            break
+    irho = st / rho
+    cp = (c1 * c1 - c2 * c2) * irho
+    sp = 2.0 * c1 * c2 * irho
+    # orthonormal pair perpendicular to ĝ0 without a square root (Duff et al., JCGT 6, 1 (2017))
+    sg = math.copysign(1.0, nz)
+    fa = -1.0 / (sg + nz)
+    fb = nx * ny * fa
+    kx = mu * nx + cp * (1.0 + sg * nx * nx * fa) + sp * fb
+    ky = mu * ny + cp * (sg * fb) + sp * (sg + ny * ny * fa)
+    kz = mu * nz - cp * (sg * nx) - sp * ny
+    return kx, ky, kz, gg * mu + hs, r0, r1, r2, r3
+
+
+@njit(cache=True, inline="always")
+def _stream_body(src, dst, scale, shx, shy, shz, h, out):
+    """The pending drive correction V → scale (V − shift) and the two half-streams
+    V_x → V_x − h V_y of the velocities ``src`` (flat x, y, z triples) into ``dst``, with the
+    kinetic sums at mid-stream into out[0:7] (Σ V_a V_b: xx, yy, zz, xy, xz, yz; Σ V⁴) and the
+    total momentum after streaming into out[7:10]."""
     sxx = 0.0
     syy = 0.0
     szz = 0.0
@@ -261,10 +315,10 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     mx = 0.0
     my = 0.0
     mz = 0.0
-    for p in range(base, end):
-        vy = scale * (inp[p, 1] - shy)
-        vz = scale * (inp[p, 2] - shz)
-        vx = scale * (inp[p, 0] - shx) - h * vy
+    for p in range(src.shape[0] // 3):
+        vy = scale * (src[3 * p + 1] - shy)
+        vz = scale * (src[3 * p + 2] - shz)
+        vx = scale * (src[3 * p] - shx) - h * vy
         sxx += vx * vx
         syy += vy * vy
         szz += vz * vz
@@ -277,27 +331,62 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         mx += vx
         my += vy
         mz += vz
-        v[p, 0] = vx
-        v[p, 1] = vy
-        v[p, 2] = vz
-    gsum[g, 11] = sxx
-    gsum[g, 12] = syy
-    gsum[g, 13] = szz
-    gsum[g, 14] = sxy
-    gsum[g, 15] = sxz
-    gsum[g, 16] = syz
-    gsum[g, 17] = s4
-    gsum[g, 18] = mx
-    gsum[g, 19] = my
-    gsum[g, 20] = mz
+        dst[3 * p] = vx
+        dst[3 * p + 1] = vy
+        dst[3 * p + 2] = vz
+    out[0] = sxx
+    out[1] = syy
+    out[2] = szz
+    out[3] = sxy
+    out[4] = sxz
+    out[5] = syz
+    out[6] = s4
+    out[7] = mx
+    out[8] = my
+    out[9] = mz
+
+
+# The streaming pass vectorises (SIMD) only with its sums reassociated and with the source and
+# destination either distinct or visibly the same array: two entry points.  The reassociated sums
+# are still the same for every thread count (one compiled loop over the same groups).
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _stream_copy(src, dst, scale, shx, shy, shz, h, out):
+    _stream_body(src, dst, scale, shx, shy, shz, h, out)
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _stream_inplace(x, scale, shx, shy, shz, h, out):
+    _stream_body(x, x, scale, shx, shy, shz, h, out)
+
+
+@njit(cache=True)
+def _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, scale, shx, shy, shz, h, gmax, a,
+                bcoef, lcoef):
+    """One step of group g, in cache: the pending drive correction and the two half-streams of its
+    velocities (read from ``inp`` if ``fresh``, else from ``v``, written to ``v`` at the same
+    places) with the kinetic sums between, then its NTC candidates (its share of the step's m by size) and their collisions;
+    the sums into gsum[g]."""
+    base = gstart[g]
+    end = gstart[g + 1]
+    size = end - base
+    out = gsum[g, 11:21]
+    if fresh:
+        _stream_copy(inp.reshape(-1)[3 * base:3 * end], v.reshape(-1)[3 * base:3 * end], scale,
+                     shx, shy, shz, h, out)
+    else:
+        _stream_inplace(v.reshape(-1)[3 * base:3 * end], scale, shx, shy, shz, h, out)
     mg = (m * end) // nn - (m * base) // nn
     r0, r1, r2, r3 = _stream(seed, g, 2)
     u_n = np.uint64(size)
     u_n1 = np.uint64(max(size - 1, 1))
-    wg = wmax
-    # σ̂·g_shifted = σ̂·(V_i − V_j) − a σ̂_x σ̂_y ≤ |V_i − V_j| + |a|/2: a candidate whose acceptance
-    # level u w_max is above that bound is rejected before σ̂ is drawn
-    ha = 0.5 * abs(a)
+    gm = gmax
+    # NTC with the pair majorant W(G) (G = |V_i − V_j|): a candidate passes with probability
+    # W(G)/W(G_max), then σ̂ is drawn from the bound (G μ + |a|/2)_+ ≥ Θ(σ̂·g)(σ̂·g) (since
+    # σ̂·g = G μ − a σ̂_x σ̂_y and |σ̂_x σ̂_y| ≤ ½) and accepted with probability
+    # Θ(σ̂·g)(σ̂·g)/(G μ + |a|/2): together Θ(σ̂·g)(σ̂·g)/W(G_max) for a uniform σ̂
+    hs = 0.5 * abs(a)
+    h2 = hs * hs
+    wm = _majorant(gm, hs)
     cxx = 0.0
     cyy = 0.0
     czz = 0.0
@@ -321,29 +410,19 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
         dvx = v[i, 0] - v[j, 0]
         dvy = v[i, 1] - v[j, 1]
         dvz = v[i, 2] - v[j, 2]
-        thr = u * wg
-        t = thr - ha
-        if (t > 0.0) & (t * t >= dvx * dvx + dvy * dvy + dvz * dvz):
+        g2 = dvx * dvx + dvy * dvy + dvz * dvz
+        if not _pair_passes(g2, u * wm, hs, h2):
             continue
-        # uniform unit vector σ̂ = (u1 rr, u2 rr, 1 − 2 ss), rr = 2√(1 − ss) (Marsaglia 1972)
-        while True:
-            r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
-            u1 = 2.0 * float(r >> U32) * INV32 - 1.0
-            u2 = 2.0 * float(r & MASK32) * INV32 - 1.0
-            ss = u1 * u1 + u2 * u2
-            if ss < 1.0:
-                break
-        # g = V_i − V_j − σ a σ̂_y x̂, accepted with probability Θ(σ̂·g)(σ̂·g)/w_max
-        if not _accepted(u1, u2, ss, dvx, dvy, dvz, a, thr):
-            continue
-        rr = 2.0 * math.sqrt(1.0 - ss)
-        kx = u1 * rr
-        ky = u2 * rr
-        kz = 1.0 - 2.0 * ss
-        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
-        if x > wg:
-            wg = x
+        if g2 > gm * gm:
+            gm = math.sqrt(g2)
+            wm = _majorant(gm, hs)
             over += 1
+        kx, ky, kz, sb, r0, r1, r2, r3 = _propose(dvx, dvy, dvz, g2, hs, r0, r1, r2, r3)
+        r, r0, r1, r2, r3 = _xoshiro(r0, r1, r2, r3)
+        # g = V_i − V_j − σ a σ̂_y x̂
+        x = kx * (dvx - a * ky) + ky * dvy + kz * dvz
+        if not x > float(r >> U11) * INV53 * sb:
+            continue
         b = bcoef * x
         jx = b * kx
         jy = b * ky
@@ -374,7 +453,7 @@ def _group_step(g, nn, m, seed, inp, v, gstart, gsum, scale, shx, shy, shz, h, w
     gsum[g, 7] = dk
     gsum[g, 8] = ncoll
     gsum[g, 9] = over
-    gsum[g, 10] = wg
+    gsum[g, 10] = gm
 
 
 @njit(cache=True, inline="always")
@@ -414,15 +493,15 @@ def _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart):
 
 
 @njit(cache=True, parallel=True)
-def _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv):
+def _groups_parallel(nn, m, seed, fresh, inp, v, gstart, gsum, drv):
     for g in prange(gsum.shape[0]):
-        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+        _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, *drv)
 
 
 @njit(cache=True)
-def _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv):
+def _groups_serial(nn, m, seed, fresh, inp, v, gstart, gsum, drv):
     for g in range(gsum.shape[0]):
-        _group_step(g, nn, m, seed, inp, v, gstart, gsum, *drv)
+        _group_step(g, nn, m, seed, fresh, inp, v, gstart, gsum, *drv)
 
 
 def workspace(n: int) -> tuple:
@@ -457,10 +536,11 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         must be zero.
     n_steps : int
     state : ndarray, shape (STATE_SIZE,)
-        Scalars carried between calls: [a, w_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
+        Scalars carried between calls: [a, G_max, ntc_remainder, scale, shift_x, shift_y, shift_z,
         bgk_remainder, T, steps done].  ``a`` is the shear rate in the current velocity units
-        (divided by the same factor as the velocities when they are renormalised);
-        ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
+        (divided by the same factor as the velocities when they are renormalised); ``G_max`` the
+        majorant of the relative speed |V_i − V_j| of a candidate pair (raised when a pair
+        exceeds it); ``scale``/``shift`` the pending drive correction V → scale (V − shift); ``T`` the
         temperature after that correction.
     prm : ndarray, shape (8,)
         Constants [n, chi, alpha, dt_mft, drive, c_f0, fmax_f0, renormalise].  ``dt_mft`` is δt in
@@ -484,7 +564,7 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
     n, chi, alpha, dt_mft, c0, fmax0 = prm[0], prm[1], prm[2], prm[3], prm[5], prm[6]
     drive = int(prm[4])
     renorm = prm[7] > 0.0
-    a, wmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
+    a, gmax, rem, scale, shx, shy, shz, brem, t_cur = (state[0], state[1], state[2], state[3],
                                                        state[4], state[5], state[6], state[7],
                                                        state[8])
     bcoef = 0.5 * (1.0 + alpha)
@@ -501,30 +581,29 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
         h = 0.5 * a * dt
         # --- a random group for every particle: counted per chunk, the destination offsets
         # (group-major, chunks in order), and the scatter into the scratch buffer ----------------
-        inp = v
-        if n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn):
+        fresh = n_groups > 1 and (state[9] % SORT_EVERY == 0 or gstart[n_groups] != nn)
+        if fresh:
             if par:
                 _sort_parallel(nn, seed, u_g, v, w_buf, cnt, gstart)
             else:
                 _sort_serial(nn, seed, u_g, v, w_buf, cnt, gstart)
-            inp = w_buf
         # --- the step's m NTC candidates, shared among the groups by size ------------------------
-        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * wmax * dt + rem
+        mreal = 0.5 * nn * n * chi * 4.0 * math.pi * _majorant(gmax, 0.5 * abs(a)) * dt + rem
         m = int(mreal)
         rem = mreal - m
         # --- per group, in cache: pending drive correction, streaming in two halves with the
         # kinetic sampling between, collisions (back into v) ---------------------------------------
-        drv = (scale, shx, shy, shz, h, wmax, a, bcoef, lcoef)
+        drv = (scale, shx, shy, shz, h, gmax, a, bcoef, lcoef)
         if par:
-            _groups_parallel(nn, m, seed, inp, v, gstart, gsum, drv)
+            _groups_parallel(nn, m, seed, fresh, w_buf, v, gstart, gsum, drv)
         else:
-            _groups_serial(nn, m, seed, inp, v, gstart, gsum, drv)
+            _groups_serial(nn, m, seed, fresh, w_buf, v, gstart, gsum, drv)
         # the group sums in group order (whatever the thread count); column 10 is a maximum
         tot[:] = 0.0
         for g in range(n_groups):
             for k in range(_GS):
                 tot[k] += gsum[g, k]
-            wmax = max(wmax, gsum[g, 10])
+            gmax = max(gmax, gsum[g, 10])
         acc[ACC_OVERMAX] += tot[9]
         cxx, cyy, czz, cxy, cxz, cyz, eloss, dk, ncoll = (tot[0], tot[1], tot[2], tot[3], tot[4],
                                                            tot[5], tot[6], tot[7], tot[8])
@@ -628,10 +707,10 @@ def run_steps(v, n_steps, state, prm, acc, rng, work):
             rn = 1.0 / math.sqrt(t_cur)
             k_target *= rn * rn
             a *= rn
-            wmax *= rn
+            gmax *= rn
             t_cur = 1.0
         scale = math.sqrt(k_target / k_now)
-    for k, x in enumerate((a, wmax, rem, scale, shx, shy, shz, brem, t_cur)):
+    for k, x in enumerate((a, gmax, rem, scale, shx, shy, shz, brem, t_cur)):
         state[k] = x
     for k, x in enumerate((s0, s1, s2, s3)):
         rng[k] = x
