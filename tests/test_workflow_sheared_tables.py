@@ -45,12 +45,17 @@ def test_table1_row_stops_at_the_first_point_the_checks_reject(steady_doc):
     assert row["excluded"] == ["0.54:collapse_guard", "0.55:ordering_Q6+overlaps"]
 
 
-def test_table1_row_with_grid_points_missing_below_the_failure_has_no_phi_max(steady_doc):
-    docs = _family(steady_doc, [(0.50, ""), (0.53, ""), (0.54, "failed")])
-    row = T.table1_row(docs, [0.50, 0.51, 0.52, 0.53, 0.54, 0.55])
+def test_table1_row_needs_the_grid_point_just_below_the_lowest_failure(steady_doc):
+    grid = [0.50, 0.51, 0.52, 0.53, 0.54, 0.55]
+    docs = _family(steady_doc, [(0.50, ""), (0.52, ""), (0.54, "failed")])
+    row = T.table1_row(docs, grid)
     assert math.isnan(row["phi_max"]) and row["complete"] is False
-    assert row["first_failure"] == "failed (at φ = 0.54; 2 grid points below not run yet)"
+    assert row["first_failure"] == "failed (at φ = 0.54; φ = 0.53 below it not run yet)"
     assert row["excluded"] == ["0.54:failed"]
+    # the neighbour run: φ_max is it, whatever else below is not run (0.51, 0.52)
+    docs = _family(steady_doc, [(0.50, ""), (0.53, ""), (0.54, "failed"), (0.55, "")])
+    row = T.table1_row(docs, grid)
+    assert (row["phi_max"], row["complete"], row["first_failure"]) == (0.53, True, "failed")
 
 
 def test_table1_row_of_a_walk_that_has_not_failed_yet(steady_doc):

@@ -5,11 +5,13 @@ All state points run through the sweep machinery (:func:`hybridshear.sweep.run_s
 result document per point in ``OUT/store``; a rerun skips finished points and resumes interrupted
 ones).  Outputs in ``OUT``:
 
-* ``table1.csv`` — seed 001 Table 1 from the checks: per family the largest φ before the first
-  point whose verdict (every check of :mod:`hybridshear.checks`, judged now) is not ok, the name
-  of that point's first failing check (``first_failure``), its φ and whether the family's walk
-  reached it (``complete``), beside the paper's φ_max.  ``--table1`` walks the grid past the
-  paper's φ_max (steps of 0.005 up to 0.635) through the store, one point at a time.
+* ``table1.csv`` — seed 001 Table 1 from the checks: per family the grid point just below the
+  lowest point whose verdict (every check of :mod:`hybridshear.checks`, judged now) is not ok,
+  the name of that point's first failing check (``first_failure``), its φ and whether the
+  family's walk is finished (``complete``), beside the paper's φ_max.  ``--table1`` walks each
+  family from the paper's φ_max up in steps of 0.005 (to 0.635) until a point fails, then runs
+  the step below the failure if it is not run yet, through the store, one point at a time; the
+  e_t = e_n families also get their eq. 3.25 fit range 0.52 … 0.57 (Table 2).
 * ``table2.csv`` — the eq. 3.25 fit ν* = ν0*/(φ_ad − φ)^a of the points the checks pass with
   0.52 ≤ φ ≤ our φ_max (pairwise procedure of eqs 3.26–3.27), beside the paper's Table 2 and the
   fit before the checks excluded points (``*_before``); ``excluded`` lists the rejected φ.
@@ -129,8 +131,9 @@ def main(argv=None) -> int:
                     help="only the Table 2 sweep of the speed target (smooth and rough e_t = 1, "
                          "φ = 0.40 … paper φ_max)")
     ap.add_argument("--table1", action="store_true",
-                    help="walk Table 1 past the paper's φ_max (steps of 0.005 to 0.64), the "
-                         "e_t = e_n families too, one worker, most informative point first")
+                    help="walk Table 1 from the paper's φ_max up (steps of 0.005 to 0.635) "
+                         "to each family's lowest failure and the step below it, the e_t = e_n "
+                         "fit range too, one worker, one point at a time")
     ap.add_argument("--until", default=None,
                     help="with --table1: start no new point after this local time (HH:MM)")
     ns = ap.parse_args(argv)

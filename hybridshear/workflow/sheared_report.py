@@ -56,9 +56,14 @@ def cost(store: Store, scenes: Sequence[Scene]) -> dict[str, float]:
 
 
 def _table1(stab: Mapping[Family, Mapping[str, Any]]) -> list[str]:
-    lines = ["## Table 1: largest φ before the first point the checks reject", "",
-             f"Grid: steps of 0.01 up to the paper's φ_max, then {PHI_T1_STEP:g} up to "
-             f"{PHI_T1_TOP:g}; the walk of a family stops at its first failing point "
+    lines = ["## Table 1: largest φ before the lowest point the checks reject", "",
+             f"Grid: steps of 0.01 up to the paper's φ_max, refined to {PHI_T1_STEP:g} from "
+             f"0.52 and continued in those steps up to {PHI_T1_TOP:g}.  The walk of a family "
+             "starts at the paper's φ_max, goes up one step at a time while the points pass and "
+             "ends with the grid point just below its lowest failure (run if the failure lies at "
+             "or below the paper's φ_max); φ_max is that point.  Below the start the points are "
+             "the Table 2 sweep's 0.01 grid (smooth, e_t = 1) or the fit range 0.52 … 0.57 "
+             "(e_t = e_n); the 0.005 points between them are not run "
              "(`python workflows/kumaran2009.py OUT --table1`, resumable).  An incomplete family "
              "(walk unfinished) has φ_max only as a lower bound.", "",
              "| e_n | e_t | paper φ_max | ours φ_max | first failure | at φ | failing checks | "

@@ -76,47 +76,54 @@ def table1_row(docs: Sequence[tuple[float, Mapping[str, Any]]],
                grid: Sequence[float] | None = None) -> dict[str, Any]:
     """Seed 001 Table 1 row of one family from the checks.
 
-    Walking up in φ, φ_max is the last φ before the first point whose verdict is not ok.  An
-    incomplete family (the walk has not reached a failure, or the grid's top
-    :data:`~hybridshear.workflow.sheared_table1.PHI_T1_TOP`, or grid points below the failure
-    are not run yet) has φ_max only as a lower bound (NaN where a failure is known but points
-    below it are missing).
+    φ_max is the grid point just below the family's lowest point whose verdict is not ok, once
+    that point is run (it passes, else it would be the lowest failure); the points below it are
+    not required (the walk of :mod:`~hybridshear.workflow.sheared_table1` starts at the
+    paper's φ_max, below it the Table 2 sweep ran the 0.01 grid).  A family without a failure
+    has φ_max only as a lower bound (its highest point) until its walk reaches the grid's top
+    :data:`~hybridshear.workflow.sheared_table1.PHI_T1_TOP`; one whose neighbour below the
+    failure is not run yet has NaN.
 
     Parameters
     ----------
     docs : sequence of (φ, document)
         The family's judged documents (:func:`judged`), sorted by φ.
     grid : sequence of float, optional
-        The family's Table 1 grid; points of it below the failure that are not in ``docs``
-        make the row incomplete.
+        The family's Table 1 grid (sorted; default: the φ of ``docs``): its point below the
+        lowest failure is the one φ_max needs.
 
     Returns
     -------
     dict
-        ``phi_max``, ``first_failure`` (the first check the failing point fails, or why there is
-        none), ``phi_first_failure``, ``failed_checks`` (space separated), ``grid_top``,
-        ``complete`` and ``excluded`` (``"φ:check+check"`` of every point with φ ≥ 0.52 the
-        checks reject).
+        ``phi_max``, ``first_failure`` (the first check the lowest failing point fails, or why
+        there is none), ``phi_first_failure``, ``failed_checks`` (space separated),
+        ``grid_top`` (the highest point run), ``complete`` and ``excluded``
+        (``"φ:check+check"`` of every point with φ ≥ 0.52 the checks reject).
     """
-    best, first, at, bad = math.nan, None, None, []
     excluded = [f"{phi:g}:{'+'.join(d['failed_checks']) or d['status']}" for phi, d in docs
                 if d["status"] != "ok" and phi >= PHI_FIT_MIN - 1e-9]
-    for phi, d in docs:
-        if d["status"] != "ok":
-            first, at, bad = d["first_failure"], phi, d["failed_checks"]
-            break
-        best = phi
     top = max((phi for phi, _ in docs), default=math.nan)
     have = {round(phi, 3) for phi, _ in docs}
-    below = at if at is not None else top
-    missing = [p for p in (grid or []) if p < below - 1e-9 and round(p, 3) not in have]
-    complete = (first is not None or top >= PHI_T1_TOP - 1e-9) and not missing
-    if missing and first is not None:
-        best = math.nan
-        first = f"{first} (at φ = {at:g}; {len(missing)} grid points below not run yet)"
-    if first is None:
-        first = (f"none up to {PHI_T1_TOP:g}" if complete else "not run yet" if not docs else
+    grid = sorted(grid) if grid else sorted(have)
+    bad_docs = [(phi, d) for phi, d in docs if d["status"] != "ok"]
+    best, first, at, bad, complete = math.nan, None, None, [], False
+    if bad_docs:
+        at, d = bad_docs[0]
+        first, bad = d["first_failure"], d["failed_checks"]
+        below = [p for p in grid if p < at - 1e-9]
+        if not below:
+            complete = True
+        elif round(below[-1], 3) in have:
+            best, complete = below[-1], True
+        else:
+            first = f"{first} (at φ = {at:g}; φ = {below[-1]:g} below it not run yet)"
+    elif docs:
+        best = top
+        complete = top >= PHI_T1_TOP - 1e-9
+        first = (f"none up to {PHI_T1_TOP:g}" if complete else
                  f"not reached: all ok up to {top:g} (walk unfinished)")
+    else:
+        first = "not run yet"
     return {"phi_max": best, "first_failure": first, "phi_first_failure": at,
             "failed_checks": " ".join(bad), "grid_top": top, "complete": complete,
             "excluded": excluded}
