@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 STORE = ROOT / "workflows" / "results" / "kumaran2009_ordering" / "store"
 
@@ -31,3 +33,26 @@ def test_no_run_tabulates_the_store(tmp_path):
     for f in ("fig03_order_smooth.png", "fig04_order_rough.png", "report.md"):
         assert (tmp_path / f).is_file(), f
     assert f"{len(rows)} of" in (tmp_path / "report.md").read_text()
+
+
+def test_an_invalid_until_is_one_line_and_exit_2(tmp_path, capsys):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "kumaran2009_ordering", ROOT / "workflows" / "kumaran2009_ordering.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main([str(tmp_path), "--until", "25:00"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "--until '25:00' is invalid: allowed HH:MM (00:00 to 23:59)"
+    assert not (tmp_path / "store").exists()
+
+
+@pytest.mark.slow
+def test_an_until_already_past_starts_no_point(tmp_path):
+    # 00:00 today has passed: nothing is started, the (empty) store is only tabulated
+    r = subprocess.run([sys.executable, str(ROOT / "workflows" / "kumaran2009_ordering.py"),
+                        str(tmp_path), "--n", "1372", "--until", "00:00"], capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "stopped at the deadline" in r.stderr
+    assert not list((tmp_path / "store").glob("*.lock"))

@@ -26,7 +26,9 @@ Outputs: ``order.csv`` (every point: N, e_n, e_t, φ, seed, Q6, q6 with errors, 
 ``fig03_order_smooth.png`` (Q6, q6 against φ, one marker per seed, N by colour),
 ``fig04_order_rough.png`` and ``report.md`` (per N and seed: which boxes order, Q6 > 0.1).
 
-Usage: ``python workflows/kumaran2009_ordering.py [OUT] [--tier K] [--no-run]``
+Usage: ``python workflows/kumaran2009_ordering.py [OUT] [--tier K] [--n N …] [--until HH:MM]
+[--no-run]``: ``--n`` runs only the points of these box sizes (of the tiers up to K), ``--until``
+starts no new point after that time (the running point finishes; a rerun resumes).
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ import argparse
 import json
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +45,7 @@ from hybridshear.io.rows import write_rows
 from hybridshear.scene import Scene
 from hybridshear.sweep.point import run_point
 from hybridshear.sweep.store import Store, scene_hash
+from hybridshear.workflow.protocol import deadline
 from hybridshear.workflow.sheared_states import Q6_RANDOM
 
 HERE = Path(__file__).resolve().parent
@@ -172,13 +176,25 @@ def main(argv=None) -> int:
     ap.add_argument("out", nargs="?", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--tier", type=int, default=5, choices=range(1, 6),
                     help="run the tiers up to this one (default all five)")
+    ap.add_argument("--n", type=int, nargs="+", default=None, choices=(108, 256, 500, 1372),
+                    help="run only the points of these box sizes (default every N)")
+    ap.add_argument("--until", default=None,
+                    help="start no new point after this local time (HH:MM)")
     ap.add_argument("--no-run", action="store_true", help="only tabulate and draw the store")
     ns = ap.parse_args(argv)
+    try:
+        until = deadline(ns.until, next_day=False)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     ns.out.mkdir(parents=True, exist_ok=True)
     store = Store(ns.out / "store")
-    keys = [k for t in tiers()[: ns.tier] for k in t]
+    keys = [k for t in tiers()[: ns.tier] for k in t if ns.n is None or k[0] in ns.n]
     if not ns.no_run:
         for k in keys:
+            if until is not None and time.time() > until:
+                print("ordering: stopped at the deadline", file=sys.stderr)
+                break
             run(store, scene(*k))
     allkeys = [k for t in tiers() for k in t]
     for k in allkeys:
