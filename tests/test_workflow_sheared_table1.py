@@ -43,21 +43,17 @@ def test_stops_names_the_first_failing_check(steady_doc):
 
 def test_an_empty_store_starts_every_family_at_the_papers_phi_max(tmp_path):
     todo = W.table1_next(Store(tmp_path / "store"), PR)
-    first = [(s.e_n, s.e_t, s.phi) for s in todo[:len(FAMILIES) + 2]]
+    first = [(s.e_n, s.e_t, s.phi) for s in todo[:len(FAMILIES)]]
     # by hand from Table 1 (rounded down to 0.01): e.g. smooth e_n 0.98 → 0.63, rough e_n 0.95
-    # (0.594) → 0.59; the e_t = e_n families also start their fit range (0.56 down to 0.52)
+    # (0.594) → 0.59
     assert first == [(0.98, -1.0, 0.63), (0.95, -1.0, 0.62), (0.90, -1.0, 0.60),
                      (0.80, -1.0, 0.60), (0.70, -1.0, 0.57), (0.60, -1.0, 0.56),
                      (0.98, 1.0, 0.60), (0.95, 1.0, 0.59), (0.90, 1.0, 0.58),
                      (0.80, 1.0, 0.57), (0.70, 1.0, 0.57), (0.60, 1.0, 0.56),
-                     (0.90, 0.90, 0.57), (0.90, 0.90, 0.56), (0.80, 0.80, 0.57),
-                     (0.80, 0.80, 0.56)]
-    # one walk point per family (the next depends on its result) and 4 more fit points each
-    assert len(todo) == len(FAMILIES) + 2 * 5
-    assert sorted(s.phi for s in todo[len(FAMILIES) + 2:]) == [0.52] * 2 + [0.53] * 2 + \
-        [0.54] * 2 + [0.55] * 2
-    # nothing below the fit range (figures only) is run
-    assert min(s.phi for s in todo) == 0.52
+                     (0.90, 0.90, 0.57), (0.80, 0.80, 0.57)]
+    # then the e_t = e_n fit range downwards, one point per family and round (0.56 … 0.52)
+    rest = [(s.e_n, s.phi) for s in todo[len(FAMILIES):]]
+    assert rest == [(a, p) for p in (0.56, 0.55, 0.54, 0.53, 0.52) for a in (0.90, 0.80)]
 
 
 def test_a_walk_goes_up_until_a_failure_then_takes_the_step_below_it(tmp_path, steady_doc):
@@ -94,6 +90,13 @@ def test_a_failure_at_the_start_walks_down_and_keeps_the_fit_range_below_it(tmp_
     _put(store, steady_doc(0.565, 0.8, 0.8, pr=PR, fail=("collapse_guard",)))
     todo = [s.phi for s in W.table1_next(store, PR) if (s.e_n, s.e_t) == (0.8, 0.8)]
     assert todo == [0.56, 0.55, 0.54, 0.53, 0.52]
+    # a fit point keeps its rank (its place in the fit range) when the ones above it have run:
+    # it does not jump ahead of the other families' walk steps
+    for phi in (0.56, 0.55):
+        _put(store, steady_doc(phi, 0.8, 0.8, pr=PR))
+    todo = [(s.e_n, s.e_t, s.phi) for s in W.table1_next(store, PR)]
+    assert todo.index((0.8, 0.8, 0.54)) > todo.index((0.9, 0.9, 0.55)) > \
+        todo.index((0.9, 0.9, 0.56)) > todo.index((0.6, 1.0, 0.56))
 
 
 def test_walk_next_by_hand():

@@ -141,8 +141,8 @@ def table1_next(store: Store, pr: Mapping[str, Any]) -> list[Scene]:
     the result of the one before) and, for the e_t = e_n families, the points of the eq. 3.25
     fit range :data:`PHI_FIT_FIRST` below the family's lowest failure that are not run yet.
     Order: a step down (it finishes its family in one run) first; then the families take turns
-    (a family's walk point ranks by 1 + the walk steps it has had, its k-th missing fit point
-    by k + 1, ties in :data:`~hybridshear.workflow.sheared_paper.FAMILIES` order).
+    (a family's walk point ranks by 1 + the walk steps it has had, a fit point by 1 + its
+    position in :data:`PHI_FIT_FIRST`, ties in :data:`~hybridshear.workflow.sheared_paper.FAMILIES` order).
 
     Parameters
     ----------
@@ -171,7 +171,7 @@ def table1_next(store: Store, pr: Mapping[str, Any]) -> list[Scene]:
             low = min((p for p, bad in done.items() if bad), default=math.inf)
             fit = [p for p in PHI_FIT_FIRST if p in grid and p not in done and p < low - 1e-9
                    and p != nxt]
-            ranked += [(k + 1, fi, family_scene(p, a, t, pr)) for k, p in enumerate(fit)]
+            ranked += [(1 + PHI_FIT_FIRST.index(p), fi, family_scene(p, a, t, pr)) for p in fit]
     ranked.sort(key=lambda r: (r[0], r[1]))
     return [r[2] for r in ranked]
 
