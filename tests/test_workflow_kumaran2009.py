@@ -27,14 +27,20 @@ def test_tables_from_the_committed_store(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     t1 = {(float(x["e_n"]), float(x["e_t"])): x for x in csv.DictReader((out / "table1.csv").open())}
     assert len(t1) == 14 and all("none in grid" not in x["first_failure"] for x in t1.values())
-    # the crystallised φ = 0.63 (Q6 0.164) and the 7 % collapse-guard point stop their families
+    # the crystallised φ = 0.63 (Q6 0.164) stops smooth 0.98; the step below it, 0.625, passed
     assert t1[(0.98, -1.0)]["first_failure"] == "ordering_Q6"
-    assert float(t1[(0.98, -1.0)]["phi_max"]) == 0.62
-    assert float(t1[(0.7, 1.0)]["phi_first_failure"]) == 0.57
-    assert "collapse_guard" in t1[(0.7, 1.0)]["failed_checks"].split()
+    assert float(t1[(0.98, -1.0)]["phi_first_failure"]) == 0.63
+    assert float(t1[(0.98, -1.0)]["phi_max"]) == 0.625
+    # rough 0.7: the 7 % collapse-guard point 0.57 failed first; the step below it, 0.565, fails
+    # too (T drifts), so φ_max is the 0.56 of the Table 2 sweep
+    assert float(t1[(0.7, 1.0)]["phi_first_failure"]) == 0.565
+    assert t1[(0.7, 1.0)]["first_failure"] == "steady_state_T"
+    assert float(t1[(0.7, 1.0)]["phi_max"]) == 0.56
+    assert all(x["complete"] == "True" or "walk unfinished" in x["first_failure"]
+               for x in t1.values())
     t2 = {(float(x["e_n"]), float(x["e_t"])): x for x in csv.DictReader((out / "table2.csv").open())}
     row = t2[(0.7, 1.0)]
-    assert "0.57:" in row["excluded"]
+    assert "0.57:" in row["excluded"] and "0.565:steady_state_T" in row["excluded"]
     # without the collapse-guard point the family's φ_ad is the paper's (0.583), not 0.574
     assert float(row["phi_ad"]) == pytest.approx(0.583, abs=0.004)
     assert float(row["phi_ad_before"]) == pytest.approx(0.574, abs=0.001)
