@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     pr = protocol(ns.quick)
     if ns.table1:
         try:
-            until = deadline(ns.until, next_day=False)
+            until = deadline(ns.until)
         except ValueError as exc:
             print(exc, file=sys.stderr)
             return 2

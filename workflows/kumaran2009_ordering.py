@@ -183,7 +183,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-run", action="store_true", help="only tabulate and draw the store")
     ns = ap.parse_args(argv)
     try:
-        until = deadline(ns.until, next_day=False)
+        until = deadline(ns.until)
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
