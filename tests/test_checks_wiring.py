@@ -136,7 +136,11 @@ def test_dsmc_good_and_coarse_time_step():
     assert {c["name"]: c for c in good.checks}["dsmc_time_step"]["passed"] is True
     coarse = m.run(m.scene(**DSMC_GOOD, dt=0.3))
     _assert_judged(coarse, "warning")
-    assert _failed(coarse) == {"dsmc_time_step"}
+    # the coarse step is what is flagged.  Its 20 blocks of T are marginal for T's correlation
+    # time (lag-1 z 1.8 on average over 26 seeds with the per-pair-majorant kernel, above 3.09 in
+    # 3 of them, seed 11 among them), so decorrelation_T may be flagged beside it
+    assert "dsmc_time_step" in _failed(coarse)
+    assert _failed(coarse) <= {"dsmc_time_step", "decorrelation_T"}
 
 
 def test_dsmc_simulation_and_cli(tmp_path):
@@ -147,7 +151,8 @@ def test_dsmc_simulation_and_cli(tmp_path):
     args = [f"--{k.replace('_', '-')}={v}" for k, v in DSMC_GOOD.items()]
     r = _cli("dsmc", *args, "--dt=0.3", "--no-progress", "--json", out)
     assert r.returncode == 0, r.stderr
-    assert "hybridshear dsmc: warning: failed checks: dsmc_time_step" in r.stderr
+    line = [x for x in r.stderr.splitlines() if "hybridshear dsmc: warning: failed checks: " in x]
+    assert len(line) == 1 and "dsmc_time_step" in line[0]  # (and decorrelation_T: see above)
     _assert_judged(read_result(out), "warning")
 
 
