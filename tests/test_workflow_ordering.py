@@ -35,32 +35,10 @@ def test_no_run_tabulates_the_store(tmp_path):
     assert f"{len(rows)} of" in (tmp_path / "report.md").read_text()
 
 
-def _module():
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(
-        "kumaran2009_ordering", ROOT / "workflows" / "kumaran2009_ordering.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_an_invalid_until_is_one_line_and_exit_2(tmp_path, capsys):
-    mod = _module()
-    assert mod.main([str(tmp_path), "--until", "25:00"]) == 2
-    err = capsys.readouterr().err
-    assert err.strip() == "--until '25:00' is invalid: allowed HH:MM (00:00 to 23:59)"
+def test_an_invalid_until_is_one_line_and_exit_2(tmp_path):
+    # (a valid HH:MM is the next such time, as for every workflow: tests/test_workflow_protocol.py)
+    r = subprocess.run([sys.executable, str(ROOT / "workflows" / "kumaran2009_ordering.py"),
+                        str(tmp_path), "--until", "25:00"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "--until '25:00' is invalid: allowed HH:MM (00:00 to 23:59)"
     assert not (tmp_path / "store").exists()
-
-
-def test_an_until_already_past_starts_no_point(tmp_path, capsys, monkeypatch):
-    # ``--until HH:MM`` is the next such time (an 00:12 given at 23:35 is tonight's, as for the
-    # atlas: it used to mean this morning's, and nothing ran); a deadline that has passed starts
-    # nothing, and the (empty) store is only tabulated
-    import time
-    mod = _module()
-    seen = []
-    monkeypatch.setattr(mod, "deadline", lambda text, **kw: seen.append((text, kw)) or time.time() - 1)
-    assert mod.main([str(tmp_path), "--n", "1372", "--until", "00:00"]) == 0
-    assert seen == [("00:00", {})]
-    assert "stopped at the deadline" in capsys.readouterr().err
-    assert not list((tmp_path / "store").glob("*.lock"))
