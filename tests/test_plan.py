@@ -174,24 +174,36 @@ def _run(command, tmp_path):
     return json.loads(out.read_text())
 
 
+#: seeds of the recommended run, and how many of them may miss a 95 % bound: with the bound
+#: right, 3 or more of 8 outside has probability 0.6 % (binomial, p = 0.05)
+PLAN_SEEDS, PLAN_MAY_MISS = 8, 2
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("phi, ob, tol, column", [
     (0.5, "p", 0.05, "pressure"),     # EDMD, N = 500
     (0.1, "T", 0.03, "T"),            # DSMC (Enskog)
 ])
 def test_recommended_run_meets_its_bound(phi, ob, tol, column, tmp_path):
-    """Run what the planner recommends; its error against the data's reference (the longest
-    EDMD run) must be within the planner's bound (|sys| + 2 σ; the reference's own error added
-    in quadrature to σ)."""
+    """Run what the planner recommends, with 8 seeds; its error against the data's reference (the
+    longest EDMD run) is within the planner's bound (|sys| + 2 σ, the reference's own error added
+    in quadrature to σ) in at least 6 of them.  The bound is a 95 % statement, so one run misses
+    it now and then with the model right: a single-seed version failed at φ 0.1 (−3.38 % against
+    3.29 %) when the DSMC random streams changed, while 6 seeds of the old and the new kernel
+    agreed (6.069 ± 0.016, 6.054 ± 0.017)."""
     res = P.plan(phi, 0.9, ob, tol)
-    doc = _run(res["choice"]["command"], tmp_path)
-    key = "theta" if res["choice"]["method"] == "dsmc" and column == "T" else column
-    val = float(doc["observables"][key])
-    ref, ref_err = _ref(phi, column)
     c = res["choice"]
+    key = "theta" if c["method"] == "dsmc" and column == "T" else column
+    ref, ref_err = _ref(phi, column)
     bound = c["error_sys"] + 2.0 * math.hypot(c["error_stat"], ref_err / ref)
-    assert abs(val / ref - 1.0) <= bound, (val, ref, val / ref - 1.0, bound)
-    assert doc["cost"]["cpu_s"] < 3.0 * c["cpu_s"] + 1.0
+    errs = []
+    for seed in range(1, PLAN_SEEDS + 1):
+        doc = _run(f"{c['command']} --seed {seed}", tmp_path)
+        errs.append(float(doc["observables"][key]) / ref - 1.0)
+        assert doc["cost"]["cpu_s"] < 3.0 * c["cpu_s"] + 1.0
+    outside = [e for e in errs if abs(e) > bound]
+    print(f"{c['method']} φ {phi} {ob}: bound {bound:.4f}, errors", [round(e, 4) for e in errs])
+    assert len(outside) <= PLAN_MAY_MISS, (bound, errs)
 
 
 # ---- issue "Every run judges itself", item 9: the planner's four cases -------------------------
