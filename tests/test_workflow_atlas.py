@@ -99,6 +99,35 @@ def test_pareto_and_cheapest():
     assert atlas.cheapest(rs, 0.0001) is None
 
 
+# ------------------------------------------------------------- two processes on one store --
+def test_run_all_passes_over_a_point_held_by_another_process(monkeypatch, tmp_path):
+    """A task locked elsewhere is skipped for the next ready one; when only held tasks remain
+    the run waits for them (here: the other process finishes "a" after one poll)."""
+    class T:
+        def __init__(self, key):
+            self.key, self.what = key, key
+    state = {"done": set(), "polls": 0, "calls": []}
+
+    def next_tasks(d, led, lammps, extra):
+        return [T(k) for k in ("a", "b", "c") if k not in state["done"]]
+
+    def run_task(t, store):
+        state["calls"].append(t.key)
+        if t.key == "a" and state["polls"] == 0:
+            return {"key": "a", "outcome": "busy"}
+        state["done"].add(t.key)
+        return {"key": t.key, "outcome": "ok"}
+
+    def sleep(s):
+        state["polls"] += 1
+    monkeypatch.setattr(atlas, "next_tasks", next_tasks)
+    monkeypatch.setattr(atlas, "run_task", run_task)
+    monkeypatch.setattr(atlas.time, "sleep", sleep)
+    n = atlas.run_all(TINY, Store(tmp_path / "store"), lammps=False, log=lambda s: None)
+    assert state["calls"] == ["a", "b", "c", "a"]
+    assert state["polls"] == 1 and n == 3
+
+
 # ----------------------------------------------------------------- a tiny atlas, end to end --
 TINY = dataclasses.replace(
     atlas.QUICK, name="tiny", scenes=(atlas.AtlasScene(0.3, 0.8),), held_out=(),

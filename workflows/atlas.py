@@ -13,7 +13,8 @@ plus rough (e_t = 1) at φ ∈ {0.1, 0.3, 0.5}, e_n = 0.9; sheared, γ̇ = d = m
 
 Everything runs through one sweep store (``OUT/store``), one point at a time in the order of
 :func:`hybridshear.workflow.atlas.next_tasks` (cheapest informative first); a stopped run resumes
-where it was.  The report (``--report``, also written at the end of a run) reads whatever the store
+where it was.  Several processes may run on one store at once (one per core: each passes over the
+points another holds and takes the next ready one).  The report (``--report``, also written at the end of a run) reads whatever the store
 holds: ``references.csv``, ``points.csv``, ``cost.json``, one chart per scene
 (``charts/<scene>.png``), ``maps.png`` and ``maps.csv``, and the planner refitted from the atlas with
 its held-out check (``plan_model.json``, ``planner_check.csv``): the model is fitted to every scene
@@ -31,6 +32,8 @@ from the store; ``--until`` stops starting new points at that time of day.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import sys
 import time
@@ -187,6 +190,19 @@ def planner_check(d: atlas.Design, store: Store, out: Path) -> list[dict]:
     return rows
 
 
+@contextlib.contextmanager
+def _report_lock(out: Path):
+    """Held while the report is written: processes sharing one store (one per core) that end
+    together write it one after the other, each from the whole store."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".report.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", type=Path, default=None)
@@ -216,8 +232,9 @@ def main(argv: list[str] | None = None) -> int:
                           log=lambda s: print(s, file=sys.stderr, flush=True),
                           extra=planner_tasks)
         print(f"atlas: ran {n} points in {time.time() - t0:.0f} s", file=sys.stderr)
-    write_report(design, store, out, lammps=lammps)
-    rows = planner_check(design, store, out)
+    with _report_lock(out):
+        write_report(design, store, out, lammps=lammps)
+        rows = planner_check(design, store, out)
     print(f"atlas: report in {out} ({len(rows)} planner checks)", file=sys.stderr)
     return 0
 

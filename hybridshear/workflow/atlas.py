@@ -651,24 +651,37 @@ def _fields(cls) -> list[str]:
 
 def run_all(d: Design, store: Store, *, lammps: bool = True, deadline: float | None = None,
             log: Callable[[str], None] = print,
-            extra: Callable[[Design, Ledger], list[Task]] | None = None) -> int:
+            extra: Callable[[Design, Ledger], list[Task]] | None = None,
+            poll_s: float = 10.0) -> int:
     """Run the atlas's tasks one at a time until none is left (or ``deadline``, a
-    ``time.time()``); returns the number of points run."""
+    ``time.time()``); returns the number of points run.
+
+    Several processes may run it on one store (one per core): a task whose lock another
+    process holds is passed over for the next ready one, and when every ready task is held
+    elsewhere the process waits ``poll_s`` and looks again (the tasks that follow depend on
+    the held ones)."""
     led = Ledger(store)
     n = 0
+    held: set[str] = set()
     while deadline is None or time.time() < deadline:
         tasks = next_tasks(d, led, lammps, extra)
         if not tasks:
             break
-        t = tasks[0]
+        free = [t for t in tasks if t.key not in held]
+        if not free:
+            time.sleep(poll_s)
+            held.clear()
+            continue
+        t = free[0]
         t0 = time.time()
         summ = run_task(t, store)
         led.refresh(t.key)
+        if summ.get("outcome") == "busy":
+            held.add(t.key)
+            continue
         n += 1
         log(f"{time.strftime('%H:%M:%S')} {t.what}: {summ.get('outcome')} "
             f"({time.time() - t0:.0f} s wall; {len(tasks) - 1} ready)")
-        if summ.get("outcome") == "busy":
-            break
     return n
 
 
