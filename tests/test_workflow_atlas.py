@@ -99,6 +99,20 @@ def test_pareto_and_cheapest():
     assert atlas.cheapest(rs, 0.0001) is None
 
 
+def test_a_started_scene_whose_reference_turned_dear_waits_its_turn(monkeypatch):
+    """Started scenes go first, except one whose remaining reference is above DEFER_CPU: it is
+    ordered among the scenes not started, by its cost."""
+    a, b, c, h = (atlas.AtlasScene(0.2, 0.7), atlas.AtlasScene(0.3, 0.8),
+                  atlas.AtlasScene(0.4, 0.9), atlas.AtlasScene(0.5, 0.9))
+    d = dataclasses.replace(TINY, scenes=(a, b, c, h), held_out=(h,))
+    cost = {a: 10 * atlas.DEFER_CPU, b: 100.0, c: 50.0, h: 60.0}
+    monkeypatch.setattr(atlas, "reference_estimate", lambda sc, d, led: cost[sc])
+    monkeypatch.setattr(atlas, "_started", lambda sc, d, led: sc in (a, b))
+    assert atlas.scene_order(d, None) == [b, c, h, a]
+    cost[a] = atlas.DEFER_CPU  # at the bound it still goes first
+    assert atlas.scene_order(d, None) == [b, a, c, h]
+
+
 # ------------------------------------------------------------- two processes on one store --
 def test_run_all_passes_over_a_point_held_by_another_process(monkeypatch, tmp_path):
     """A task locked elsewhere is skipped for the next ready one; when only held tasks remain

@@ -554,13 +554,20 @@ def _started(sc: AtlasScene, d: Design, led: Ledger) -> bool:
                                                            else 0):])
 
 
+#: CPU seconds of remaining reference above which a started scene no longer goes first
+DEFER_CPU = 1800.0
+
+
 def scene_order(d: Design, led: Ledger) -> list[AtlasScene]:
     """The scenes in the order their blocks run: the started ones first (cheapest remaining
     reference first), then the others by remaining reference cost, fitted and held-out scenes
     alternating while both remain (the planner's held-out check needs both).  A started scene
-    is finished before the next one begins, so that the references converge one by one."""
+    is finished before the next one begins, so that the references converge one by one — unless
+    what its reference still needs is above :data:`DEFER_CPU`: then it waits its turn among the
+    scenes not started, by that cost (a box whose variance falls slower than 1/N asks for a round
+    of hours, and would hold back every cheaper scene behind it)."""
     key = {sc: reference_estimate(sc, d, led) for sc in d.scenes}
-    started = [sc for sc in d.scenes if _started(sc, d, led)]
+    started = [sc for sc in d.scenes if _started(sc, d, led) and key[sc] <= DEFER_CPU]
     out = sorted(started, key=key.get)  # what is started is finished first
     fit = sorted((sc for sc in d.scenes if sc not in d.held_out and sc not in started),
                  key=key.get)
