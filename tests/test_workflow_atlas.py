@@ -125,8 +125,9 @@ def test_run_all_passes_over_a_point_held_by_another_process(monkeypatch, tmp_pa
     def next_tasks(d, led, lammps, extra):
         return [T(k) for k in ("a", "b", "c") if k not in state["done"]]
 
-    def run_task(t, store):
+    def run_task(t, store, checkpoint_every=None):
         state["calls"].append(t.key)
+        assert checkpoint_every == atlas.CHECKPOINT_EVERY  # a killed atlas loses little
         if t.key == "a" and state["polls"] == 0:
             return {"key": "a", "outcome": "busy"}
         state["done"].add(t.key)

@@ -35,11 +35,13 @@ import argparse
 import contextlib
 import fcntl
 import json
+import signal
 import sys
 import time
 from pathlib import Path
 
 from hybridshear import methods
+from hybridshear.errors import sigterm_raises
 from hybridshear.planner import atlas_fit
 from hybridshear.planner.model import plan
 from hybridshear.sweep.store import Store
@@ -228,9 +230,18 @@ def main(argv: list[str] | None = None) -> int:
     if not ns.report:
         store.check_writable()
         t0 = time.time()
-        n = atlas.run_all(design, store, lammps=lammps, deadline=until,
-                          log=lambda s: print(s, file=sys.stderr, flush=True),
-                          extra=planner_tasks)
+        try:
+            with sigterm_raises():
+                n = atlas.run_all(design, store, lammps=lammps, deadline=until,
+                                  log=lambda s: print(s, file=sys.stderr, flush=True),
+                                  extra=planner_tasks)
+        except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the running point keeps its
+            signum = int(getattr(exc, "signum", 0) or signal.SIGINT)  # last checkpoint
+            print(f"atlas: interrupted by {signal.Signals(signum).name}; the store keeps every "
+                  f"finished point and the running one's last checkpoint (at most "
+                  f"{atlas.CHECKPOINT_EVERY:g} collisions per particle back): run the same "
+                  "command to go on", file=sys.stderr)
+            return 128 + signum
         print(f"atlas: ran {n} points in {time.time() - t0:.0f} s", file=sys.stderr)
     with _report_lock(out):
         write_report(design, store, out, lammps=lammps)

@@ -656,6 +656,11 @@ def _fields(cls) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 
 
+#: collisions per particle between two checkpoints of a running EDMD point (under a minute of a
+#: reference run at N = 4000): an interrupted or killed atlas loses at most that much
+CHECKPOINT_EVERY = 2000.0
+
+
 def run_all(d: Design, store: Store, *, lammps: bool = True, deadline: float | None = None,
             log: Callable[[str], None] = print,
             extra: Callable[[Design, Ledger], list[Task]] | None = None,
@@ -681,7 +686,7 @@ def run_all(d: Design, store: Store, *, lammps: bool = True, deadline: float | N
             continue
         t = free[0]
         t0 = time.time()
-        summ = run_task(t, store)
+        summ = run_task(t, store, checkpoint_every=CHECKPOINT_EVERY)
         led.refresh(t.key)
         if summ.get("outcome") == "busy":
             held.add(t.key)
