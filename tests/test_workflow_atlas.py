@@ -45,6 +45,42 @@ def test_extrapolation_error_is_the_scatter_of_repeated_fits():
     assert np.mean([f["chi2"] for f in fits]) == pytest.approx(1.0, rel=0.1)
 
 
+def test_sizes_off_the_one_over_n_line_fail_the_fit_probability():
+    ns = [500, 1372, 4000]
+    on = atlas.extrapolate(ns, [2.0 + 30.0 / n + e for n, e in zip(ns, (0.01, -0.01, 0.005))],
+                           [0.01] * 3)
+    assert atlas.fit_p(on) > 0.1
+    # the largest box 10 σ off (a box that broke down): the intercept's error is meaningless
+    off = atlas.extrapolate(ns, [2.0 + 30.0 / n for n in ns[:2]] + [2.0 + 30.0 / 4000 + 0.1],
+                            [0.01] * 3)
+    assert atlas.fit_p(off) < atlas.FIT_P_MIN
+    assert math.isnan(atlas.fit_p(atlas.extrapolate(ns[:2], [1.0, 1.1], [0.01, 0.01])))
+
+
+def test_a_reference_size_that_is_no_uniform_shear_flow_gets_no_longer_run():
+    ok = {"checks": [{"name": "shear_rate_fit", "passed": True},
+                     {"name": "decorrelation_T", "passed": False}]}
+    banded = {"checks": [{"name": "shear_rate_fit", "passed": False}]}
+    assert atlas.uniform_flow(ok) and not atlas.uniform_flow(banded)
+    sc = atlas.AtlasScene(0.3, 0.8)
+    n0 = atlas.reference_sizes(sc, TINY)[0]
+
+    class Led:  # the pilot only: noisy (more rounds wanted), with or without bands
+        def __init__(self, doc):
+            self.doc = doc
+
+        def get(self, s):
+            return self.doc if s["produce"] == TINY.pilot_produce and \
+                s["n_particles"] == n0 else None
+    noisy = dict(_doc(0.05, TINY.pilot_produce), status="ok", checks=[],
+                 cost={"cpu_s": 1.0})
+    noisy["scene"].update(n_particles=n0, equilibrate=TINY.ref_equilibrate)
+    chain, nxt, done = atlas.reference_chain(sc, n0, TINY, Led(noisy))
+    assert nxt is not None and not done
+    chain, nxt, done = atlas.reference_chain(sc, n0, TINY, Led(dict(noisy, **banded)))
+    assert nxt is None and done
+
+
 # ------------------------------------------------------------------- run lengths, sizes -----
 def _doc(rel: float, produce: float) -> dict:
     obs = {"T": 2.0, "pressure": 3.0, "shear_stress": 1.0, "nu": 4.0}

@@ -385,6 +385,17 @@ def _round_up(x: float, lo: float, cap: float) -> float:
     return float(min(cap, math.ceil(x / digits) * digits))
 
 
+#: checks whose failure says a run is not a uniform shear flow (bands, a bent u_x profile)
+UNIFORM_FLOW_CHECKS = ("shear_rate_fit", "profile_linearity")
+
+
+def uniform_flow(doc: dict) -> bool:
+    """False when a run failed a check of :data:`UNIFORM_FLOW_CHECKS`: its box is not a uniform
+    shear flow, and a longer run of that size would only measure another state more precisely."""
+    return not any(c.get("passed") is False and c.get("name") in UNIFORM_FLOW_CHECKS
+                   for c in doc.get("checks", []))
+
+
 def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
                     ) -> tuple[list[dict], dict | None, bool]:
     """The runs of one reference size so far: (scene dicts that exist or are next, the next
@@ -394,7 +405,9 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
     every size N is sized from the pilot's per-block variance (:func:`needed_produce` for the
     per-size target ``d.target / inflation(sizes)``), scaled by N0/N (the variance of an intensive
     mean falls as 1/(N c)); each later round (up to ``d.rounds`` productions) is sized from the
-    longest finished run of that size.  Nothing runs at N > N0 before the pilot."""
+    longest finished run of that size, unless that run is not a uniform shear flow
+    (:func:`uniform_flow`: a longer run would only measure that other state more precisely).
+    Nothing runs at N > N0 before the pilot."""
     sizes = reference_sizes(sc, d)
     per = d.target / inflation(sizes)
     n0 = sizes[0]
@@ -410,7 +423,7 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
     prod = d.pilot_produce
     for rnd in range(1, d.rounds + 1):
         if doc is not None:
-            if rel_se(doc) <= per:
+            if rel_se(doc) <= per or not uniform_flow(doc):
                 return chain, None, True
             nxt = needed_produce(doc, per, d.safety, d.max_produce)
         else:
@@ -718,6 +731,18 @@ def extrapolate(ns: list[int], vals: list[float], errs: list[float]) -> dict[str
             "slope_err": float(math.sqrt(cov[1, 1])), "chi2": chi2, "dof": int(x.size - 2)}
 
 
+#: smallest χ² probability of the 1/N line through the sizes for a converged reference: below it
+#: the sizes do not lie on v∞ + b/N (a box near a finite-size breakdown, say), and the intercept's
+#: error says nothing
+FIT_P_MIN = 1e-3
+
+
+def fit_p(fit: dict[str, Any]) -> float:
+    """P(χ² ≥ the fit's χ²) for its degrees of freedom; nan without any (two sizes or one)."""
+    from scipy.stats import chi2
+    return float(chi2.sf(fit["chi2"], fit["dof"])) if fit.get("dof", 0) > 0 else math.nan
+
+
 def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any]]:
     """Per observable the extrapolated reference of ``sc`` (see :func:`extrapolate`), with the
     sizes used, their production lengths, the failed checks of warning runs and the CPU seconds;
@@ -744,15 +769,16 @@ def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any
                    n_sizes=len(keep), cpu_s=cpu, failed_checks=warn,
                    planned_sizes=reference_sizes(sc, d))
         fit["rel_error"] = abs(fit["error"] / fit["value"]) if fit["value"] else math.nan
+        fit["fit_p"] = fit_p(fit)
         fit["converged"] = bool(len(keep) >= min(3, d.n_sizes) and fit["rel_error"] <= d.target
-                                * (1 + 1e-9))
+                                * (1 + 1e-9) and not fit["fit_p"] < FIT_P_MIN)
         out[k] = fit
     return out
 
 
 REFERENCE_COLUMNS = ("phi", "e_n", "e_t", "observable", "value", "error", "rel_error", "n_sizes",
                      "converged", "sizes", "produce", "size_values", "size_errors", "slope",
-                     "chi2", "dof", "cpu_s", "failed_checks", "planned_sizes")
+                     "chi2", "dof", "fit_p", "cpu_s", "failed_checks", "planned_sizes")
 
 
 def reference_rows(d: Design, led: Ledger) -> list[dict[str, Any]]:
