@@ -195,6 +195,17 @@ def _flight_integrals(vx, vy, vz, y1, dt, gamma):
     return icx, icx2
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _bin_exit(t1, t2, y1, vy, bu, bw):
+    """When a flight from height y1 at time t1 with velocity vy leaves the profile bin bu (of
+    width bw, unwrapped); t2, the flight's end, when it moves parallel to the bins."""
+    if vy > 0.0:
+        return t1 + ((bu + 1) * bw - y1) / vy
+    if vy < 0.0:
+        return t1 + (bu * bw - y1) / vy
+    return t2
+
+
 @njit(cache=True, error_model="numpy")
 def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
@@ -225,12 +236,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     nb = ip[NBINS]
     bw = fp[LY] / nb
     bu = int(math.floor(y1 / bw))
-    if vy > 0.0:
-        tb = t1 + ((bu + 1) * bw - y1) / vy
-    elif vy < 0.0:
-        tb = t1 + (bu * bw - y1) / vy
-    else:
-        tb = t2
+    tb = _bin_exit(t1, t2, y1, vy, bu, bw)
     if tb >= t2 and 0 <= bu < nb:
         # the common case: the whole flight in one bin of the box (the loop below would give
         # the same sums: one piece of length dt from y1)
@@ -245,12 +251,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     for _ in range(4 * nb + 8):
         if ta >= t2:
             break
-        if vy > 0.0:
-            tb = t1 + ((bu + 1) * bw - y1) / vy
-        elif vy < 0.0:
-            tb = t1 + (bu * bw - y1) / vy
-        else:
-            tb = t2
+        tb = _bin_exit(t1, t2, y1, vy, bu, bw)
         if tb > t2:
             tb = t2
         if tb > ta:
