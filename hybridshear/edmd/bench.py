@@ -14,7 +14,10 @@ import statistics
 import time
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
@@ -93,6 +96,163 @@ def _heap_churn(m, heap, hkey, hpos, key, scale, seed):
         i = heap[0]
         key[i] += np.random.exponential(scale)
         heap_update(heap, hkey, hpos, i, key[i])
+
+
+@intrinsic
+def _cycles(typingctx):
+    """The processor's time-stamp counter (``llvm.readcyclecounter``)."""
+    def codegen(context, builder, sig, args):
+        fn = cgutils.get_or_insert_function(builder.module,
+                                            ir.FunctionType(ir.IntType(64), []),
+                                            "llvm.readcyclecounter")
+        return builder.call(fn, [])
+    return types.int64(), codegen
+
+
+#: phases of an event timed by :func:`_timed_loop`
+PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collision (incl. advance)",
+          "rebuild (advance, fold, relist)", "prefetch")
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch):
+    """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
+    same order: the events and the state come out identical, tested) with the time-stamp
+    counter read between its phases; ``cyc[k]`` accumulates the ticks of phase ``PHASES[k]``,
+    ``cyc[len(PHASES)]`` the ticks of the whole.  Stops at ``max_events``, a full list or a
+    rebase (returns False then)."""
+    pos, vel, omg, hot, tp, tb, tacc, nonaff = (P.pos, P.vel, P.omg, P.hot, P.tp, P.tb, P.tacc,
+                                                P.nonaff)
+    tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
+    ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
+    ev_t, ev_kind, ev_j, ev_jc, heap, hkey, hpos = (E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap,
+                                                    E.hkey, E.hpos)
+    acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
+    fp, ip, clk = Q.fp, Q.ip, Q.clk
+    far = hot.shape[0] >= K.PREFETCH_MIN_N
+    start = _cycles()
+    for _ in range(max_events):
+        a = _cycles()
+        i = heap[0]
+        t = ev_t[i]
+        if not (t < K.INF):
+            return False
+        clk[L.T_NOW] = t
+        cnt[L.C_EVENTS] += 1
+        kind = ev_kind[i]
+        if kind == L.EV_COLLISION:
+            j = ev_j[i]
+            if count[j] != ev_jc[i]:
+                cnt[L.C_INVALID] += 1
+                b = _cycles()
+                cyc[0] += b - a
+                K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                c = _cycles()
+                cyc[1] += c - b
+                heap_update(heap, hkey, hpos, i, ev_t[i])
+                cyc[2] += _cycles() - c
+                continue
+            b = _cycles()
+            cyc[0] += b - a
+            if far:
+                K._prefetch_partners(i, hot, nbr, nn)
+                K._prefetch_partners(j, hot, nbr, nn)
+            c = _cycles()
+            cyc[5] += c - b
+            K._collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
+                       cnt, diag, fp, ip, clk)
+            d = _cycles()
+            cyc[3] += d - c
+            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            e = _cycles()
+            cyc[1] += e - d
+            heap_update(heap, hkey, hpos, i, ev_t[i])
+            f = _cycles()
+            cyc[2] += f - e
+            K.predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            g = _cycles()
+            cyc[1] += g - f
+            heap_update(heap, hkey, hpos, j, ev_t[j])
+            cyc[2] += _cycles() - g
+            if cnt[L.C_STATUS] != 0:
+                return False
+        else:
+            cnt[L.C_HORIZON if kind == L.EV_HORIZON else L.C_CELL] += 1
+            b = _cycles()
+            cyc[0] += b - a
+            if not K.rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr,
+                             nn, acc, prof, cnt, fp, ip, clk, scratch):
+                return False
+            c = _cycles()
+            cyc[4] += c - b
+            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            d = _cycles()
+            cyc[1] += d - c
+            heap_update(heap, hkey, hpos, i, ev_t[i])
+            cyc[2] += _cycles() - d
+        if t > fp[L.REBASE]:
+            cyc[len(PHASES)] += _cycles() - start
+            return False
+    cyc[len(PHASES)] += _cycles() - start
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def _timer_cost(m):
+    """Ticks of one empty timed phase (a pair of counter reads and the sum), averaged."""
+    s = 0
+    for _ in range(m):
+        a = _cycles()
+        s += _cycles() - a
+    return s / m
+
+
+def timed_profile(scene: Scene, warm: float, events: int) -> dict:
+    """Where an event's time goes, measured inside the running event loop (:func:`_timed_loop`,
+    the time-stamp counter read between the phases) over ``events`` events after ``warm``
+    collisions per particle: the CPU time per collision split in the shares of the ticks
+    (less the counter reads' own cost, ``timer_ns`` per phase)."""
+    sim = Simulation(scene)
+    sim.advance_collisions(int(warm * scene.n_particles / 2))
+    cnt = sim.s["cnt"]
+    cyc = np.zeros(len(PHASES) + 1, np.int64)
+    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
+    c0, e0 = int(cnt[L.C_COLL]), int(cnt[L.C_EVENTS])
+    k0 = {k: int(cnt[k]) for k in (L.C_CELL, L.C_HORIZON, L.C_INVALID)}
+    over = _timer_cost(1000)
+    _timed_loop(0, *sim.kstate, cyc, scratch)  # compile
+    left = events
+    cpu0 = time.process_time()
+    while left > 0:
+        e1 = int(cnt[L.C_EVENTS])
+        _timed_loop(min(left, 200_000), *sim.kstate, cyc, scratch)
+        left -= int(cnt[L.C_EVENTS]) - e1
+        if cnt[L.C_STATUS] != 0:
+            break
+        t = sim.s["clk"][L.T_NOW]
+        if t > sim.s["fp"][L.REBASE]:   # what run_events does between its loops
+            cnt[L.C_REBASE] += 1
+            p, c, e, _, q = sim.kstate
+            K._rebase(p, c, e, q)
+            K.resort(p, c, e, q)
+    cpu = time.process_time() - cpu0
+    ncoll = int(cnt[L.C_COLL]) - c0
+    nev = int(cnt[L.C_EVENTS]) - e0
+    ninv = int(cnt[L.C_INVALID]) - k0[L.C_INVALID]
+    pairs = {0: nev, 1: nev + ncoll, 2: nev + ncoll, 3: ncoll, 4: nev - ncoll - ninv, 5: ncoll}
+    parts = {}
+    # the ticks count wall time (of other processes too, on a shared machine: in proportion):
+    # the shares of the loop's ticks split its CPU time
+    total = 1e9 * cpu / ncoll
+    ns_per_tick = total * ncoll / max(cyc[len(PHASES)], 1)
+    for k, name in enumerate(PHASES):
+        parts[name] = max(cyc[k] - pairs[k] * over, 0) * ns_per_tick / ncoll
+    parts["rest (loop, timer)"] = total - sum(parts.values())
+    per = {"events": nev / ncoll, "rebuilds": (int(cnt[L.C_CELL]) - k0[L.C_CELL]) / ncoll,
+           "horizon": (int(cnt[L.C_HORIZON]) - k0[L.C_HORIZON]) / ncoll,
+           "invalid": (int(cnt[L.C_INVALID]) - k0[L.C_INVALID]) / ncoll}
+    return {"n": scene.n_particles, "ns_per_collision": total, "parts_ns": parts,
+            "timer_ns": over * ns_per_tick, "per_collision": per}
 
 
 def _cpu(fn, *args) -> tuple[float, object]:

@@ -33,7 +33,7 @@ from numba import njit
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd import neighbours as NB
-from hybridshear.edmd.calendar import heap_build_order, heap_update
+from hybridshear.edmd.calendar import ARITY, heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
     C_EVENTS, C_GLOBAL, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
@@ -559,6 +559,49 @@ def _prefetch_partners(i, hot, nbr, nn):
         prefetch(hot, nbr[i, k], 0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind, ev_j,
+                  ev_jc, hpos):
+    """Prefetch every row of particle p that its event reads (state, event, heap slot, list)."""
+    prefetch(hot, p, 0)
+    prefetch(ev_t, p, 0)
+    prefetch(ev_kind, p, 0)
+    prefetch(ev_j, p, 0)
+    prefetch(ev_jc, p, 0)
+    prefetch(count, p, 0)
+    prefetch(tlast, p, 0)
+    prefetch(rapid, p, 0)
+    prefetch(tacc, p, 0)
+    prefetch(nonaff, p, 0)
+    prefetch(omg, p, 0)
+    prefetch(hpos, p, 0)
+    prefetch(nbr, p, 0)
+    prefetch(nbr, p, 64)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+                    ev_j, ev_jc, hpos):
+    """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
+    event comes after the next (the earliest child of the root; usually right), and of the
+    partner of the next event (whose own rows were prefetched one event ago).  The particles
+    of successive events are scattered over the box: this way their cache misses overlap with
+    an event's work instead of each stalling the event that needs them."""
+    n = heap.shape[0]
+    m = 1
+    km = hkey[1]
+    for q in range(2, min(ARITY + 1, n)):
+        if hkey[q] < km:
+            km = hkey[q]
+            m = q
+    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+                  ev_j, ev_jc, hpos)
+    a = heap[0]
+    if ev_kind[a] == EV_COLLISION:
+        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+                      ev_j, ev_jc, hpos)
+
+
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
 #: rebuilt with smaller shells), the clock is due to be rebased
 LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
@@ -594,6 +637,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 cnt[C_INVALID] += 1
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
+                if far:
+                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
+                                    ev_t, ev_kind, ev_j, ev_jc, hpos)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -616,6 +662,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 heap_update(heap, hkey, hpos, i, ev_t[i])
             else:
                 return LOOP_LISTFULL
+        if far:
+            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t,
+                            ev_kind, ev_j, ev_jc, hpos)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
