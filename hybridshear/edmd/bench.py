@@ -66,14 +66,14 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int,
 
 # ------------------------------------------------------------------------------ profile --
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _predict_every(reps, P, C, E, Q, order):
+def _predict_every(reps, P, C, E, Q, order, pbuf):
     """Full predictions (over the neighbour list) of every particle, in the (random) ``order``
     as in a run."""
     t = Q.clk[L.T_NOW]
     for _ in range(reps):
         for i in order:
             K.predict(i, t, P.hot, C.ctr, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc,
-                      P.count, Q.fp, Q.clk)
+                      P.count, Q.fp, Q.clk, pbuf)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -115,7 +115,7 @@ PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collisio
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch):
+def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
     same order: the events and the state come out identical, tested) with the time-stamp
     counter read between its phases; ``cyc[k]`` accumulates the ticks of phase ``PHASES[k]``,
@@ -146,7 +146,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch):
                 cnt[L.C_INVALID] += 1
                 b = _cycles()
                 cyc[0] += b - a
-                K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
                 c = _cycles()
                 cyc[1] += c - b
                 heap_update(heap, hkey, hpos, i, ev_t[i])
@@ -163,13 +163,13 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch):
                        cnt, diag, fp, ip, clk)
             d = _cycles()
             cyc[3] += d - c
-            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             e = _cycles()
             cyc[1] += e - d
             heap_update(heap, hkey, hpos, i, ev_t[i])
             f = _cycles()
             cyc[2] += f - e
-            K.predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            K.predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             g = _cycles()
             cyc[1] += g - f
             heap_update(heap, hkey, hpos, j, ev_t[j])
@@ -185,7 +185,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch):
                 return False
             c = _cycles()
             cyc[4] += c - b
-            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             d = _cycles()
             cyc[1] += d - c
             heap_update(heap, hkey, hpos, i, ev_t[i])
@@ -220,12 +220,13 @@ def timed_profile(scene: Scene, warm: float, events: int) -> dict:
     c0, e0 = int(cnt[L.C_COLL]), int(cnt[L.C_EVENTS])
     k0 = {k: int(cnt[k]) for k in (L.C_CELL, L.C_HORIZON, L.C_INVALID)}
     over = _timer_cost(1000)
-    _timed_loop(0, *sim.kstate, cyc, scratch)  # compile
+    pbuf = K.pair_buffer(sim.s["nbr"])
+    _timed_loop(0, *sim.kstate, cyc, scratch, pbuf)  # compile
     left = events
     cpu0 = time.process_time()
     while left > 0:
         e1 = int(cnt[L.C_EVENTS])
-        _timed_loop(min(left, 200_000), *sim.kstate, cyc, scratch)
+        _timed_loop(min(left, 200_000), *sim.kstate, cyc, scratch, pbuf)
         left -= int(cnt[L.C_EVENTS]) - e1
         if cnt[L.C_STATUS] != 0:
             break
@@ -286,8 +287,9 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
         return L.pack(s2)
 
     kp, kc, ke, kt, kq = fresh()
-    _predict_every(1, kp, kc, ke, kq, order)  # compile
-    t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order)
+    pbuf = K.pair_buffer(kc.nbr)
+    _predict_every(1, kp, kc, ke, kq, order, pbuf)  # compile
+    t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order, pbuf)
     t_pred /= reps * n
     scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
     kp, kc, ke, kt, kq = fresh()

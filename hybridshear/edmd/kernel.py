@@ -66,16 +66,29 @@ SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
+#: rows of the prediction's work buffer: separation, relative velocity, collision time
+B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC = range(7)
+
+
+@njit(cache=True)
+def pair_buffer(nbr):
+    """The work buffer of :func:`predict` for neighbour lists ``nbr`` (one column a partner)."""
+    return np.empty((7, nbr.shape[1]))
+
+
 @njit(cache=True, error_model="numpy")
-def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
+def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
     is approaching collides now, never at a negative time), its shell exit or its list expiry.
 
-    The partners are read from the hot rows (position, velocity, own time: one cache line each).
-    The root is computed for every partner and discarded afterwards when the pair recedes
-    (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less than the mispredicted
-    branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0 (collide now)."""
+    The partners are read from the hot rows (position, velocity, own time: one cache line each)
+    into the rows of ``buf`` (``pair_buffer``: separation, relative velocity, root), so that the
+    roots are computed in one loop over contiguous arrays, several at a time (SIMD: square root
+    and division dominate).  The root is computed for every partner and discarded afterwards
+    when the pair recedes (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less
+    than the mispredicted branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0
+    (collide now).  The earliest root is then taken in list order (ties: the first)."""
     di = t - hot[i, HOT_TP]
     vxi = hot[i, HOT_VEL]
     vyi = hot[i, HOT_VEL + 1]
@@ -84,9 +97,8 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
     yi = hot[i, HOT_POS + 1] + vyi * di
     zi = hot[i, HOT_POS + 2] + vzi * di
     delta = NB.image_offset(t, fp, clk)
-    best_t = INF
-    best_j = -1
-    for k in range(nn[i]):
+    m = nn[i]
+    for k in range(m):
         j = nbr[i, k]
         dj = t - hot[j, HOT_TP]
         vxj = hot[j, HOT_VEL]
@@ -96,17 +108,30 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                                           hot[j, HOT_POS + 1] + vyj * dj - yi,
                                           hot[j, HOT_POS + 2] + vzj * dj - zi,
                                           vxj - vxi, delta, fp)
-        vy = vyj - vyi
-        vz = vzj - vzi
+        buf[B_RX, k] = rx
+        buf[B_RY, k] = ry
+        buf[B_RZ, k] = rz
+        buf[B_VX, k] = vx
+        buf[B_VY, k] = vyj - vyi
+        buf[B_VZ, k] = vzj - vzi
+    for k in range(m):
+        rx = buf[B_RX, k]
+        ry = buf[B_RY, k]
+        rz = buf[B_RZ, k]
+        vx = buf[B_VX, k]
+        vy = buf[B_VY, k]
+        vz = buf[B_VZ, k]
         b = rx * vx + ry * vy + rz * vz
         q = rx * rx + ry * ry + rz * rz - 1.0
         disc = b * b - (vx * vx + vy * vy + vz * vz) * q
         tc = t + max(q, 0.0) / (math.sqrt(max(disc, 0.0)) - b)
-        if b >= 0.0 or disc <= 0.0:
-            tc = INF
-        if tc < best_t:
-            best_t = tc
-            best_j = j
+        buf[B_TC, k] = INF if (b >= 0.0 or disc <= 0.0) else tc
+    best_t = INF
+    best_j = -1
+    for k in range(m):
+        if buf[B_TC, k] < best_t:
+            best_t = buf[B_TC, k]
+            best_j = nbr[i, k]
     # the shell moves with the flow at its centre's height
     tb = hot[i, HOT_TB]
     cx = np.float64(ctr[i, 0])
@@ -449,8 +474,10 @@ def predict_all(t, P, C, E, Q):
     pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
+    pbuf = pair_buffer(C.nbr)
     for i in range(pos.shape[0]):
-        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                pbuf)
     heap_build_order(E.heap, E.hkey, E.hpos, E.ev_t, original_order(P.label))
 
 
@@ -610,7 +637,7 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
                 rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
-                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch):
+                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
 
@@ -635,7 +662,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                        pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
                 if far:
                     _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
@@ -648,9 +676,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
-            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             heap_update(heap, hkey, hpos, i, ev_t[i])
-            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             heap_update(heap, hkey, hpos, j, ev_t[j])
             if cnt[C_STATUS] != 0:
                 return LOOP_STOP
@@ -658,7 +686,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
                        acc, prof, cnt, fp, ip, clk, scratch):
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                        pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
             else:
                 return LOOP_LISTFULL
@@ -680,11 +709,12 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     containers down costs ~20 % per event)."""
     cnt, fp, clk = T.cnt, Q.fp, Q.clk
     scratch = np.empty(9 * max(Q.ip[NCX], 3), np.int64)
+    pbuf = pair_buffer(C.nbr)
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
                           C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
-                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch)
+                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
         if why == LOOP_STOP:
             break
         t = clk[T_NOW]
