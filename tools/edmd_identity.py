@@ -2,8 +2,9 @@
 two versions of the package bit for bit (``python tools/edmd_identity.py OUT``, then
 ``python tools/edmd_identity.py --compare A B``).
 
-Scenes: smooth and rough sheared, elastic equilibrium, driven (anti-drag), each plain; the
-sheared ones also with H5MD frames and with a checkpoint, stopped and resumed.  ``--resume-from
+Scenes: smooth and rough sheared, elastic equilibrium, driven (anti-drag), each plain, and a
+smooth and a rough sheared one of N = 4000 (the prefetching paths of the kernel); the sheared
+ones also with H5MD frames and with a checkpoint, stopped and resumed.  ``--resume-from
 DIR`` resumes the checkpoints another version wrote (cross-version resume).
 """
 from __future__ import annotations
@@ -23,8 +24,13 @@ SCENES = {
     "driven": dict(phi=0.3, e_n=0.8, n_particles=108, drive="antidrag", drive_interval=0.3,
                    equilibrate=20, seed=5, lambda_start=0.045, lambda_window=0.03,
                    lambda_end=0.025),
+    # N >= PREFETCH_MIN_N: the kernel's prefetching paths
+    "large": dict(phi=0.5, e_n=0.9, n_particles=4000, equilibrate=10, produce=20, n_blocks=4,
+                  seed=6),
+    "large_rough": dict(phi=0.5, e_n=0.9, e_t=0.5, n_particles=4000, equilibrate=10, produce=20,
+                        n_blocks=4, seed=7),
 }
-WITH_OUTPUTS = ("smooth", "rough", "equilibrium")
+WITH_OUTPUTS = ("smooth", "rough", "equilibrium", "large")
 
 
 def _keep(doc: dict) -> dict:
