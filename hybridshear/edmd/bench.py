@@ -119,8 +119,9 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
     same order: the events and the state come out identical, tested) with the time-stamp
     counter read between its phases; ``cyc[k]`` accumulates the ticks of phase ``PHASES[k]``,
-    ``cyc[len(PHASES)]`` the ticks of the whole.  Stops at ``max_events``, a full list or a
-    rebase (returns False then)."""
+    ``cyc[len(PHASES)]`` the ticks of the whole.  Returns ``K.LOOP_STOP`` after ``max_events``
+    (or a failure: see the status), ``K.LOOP_LISTFULL`` or ``K.LOOP_REBASE`` as that loop
+    does."""
     pos, vel, omg, hot, tp, tb, tacc, nonaff = (P.pos, P.vel, P.omg, P.hot, P.tp, P.tb, P.tacc,
                                                 P.nonaff)
     tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
@@ -136,7 +137,8 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
         i = heap[0]
         t = ev_t[i]
         if not (t < K.INF):
-            return False
+            cnt[L.C_STATUS] = L.ST_NAN
+            return K.LOOP_STOP
         clk[L.T_NOW] = t
         cnt[L.C_EVENTS] += 1
         kind = ev_kind[i]
@@ -150,7 +152,12 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 c = _cycles()
                 cyc[1] += c - b
                 heap_update(heap, hkey, hpos, i, ev_t[i])
-                cyc[2] += _cycles() - c
+                d = _cycles()
+                cyc[2] += d - c
+                if far:
+                    K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
+                                      nbr, ev_t, ev_kind, ev_j, ev_jc, hpos)
+                cyc[5] += _cycles() - d
                 continue
             b = _cycles()
             cyc[0] += b - a
@@ -175,14 +182,14 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             heap_update(heap, hkey, hpos, j, ev_t[j])
             cyc[2] += _cycles() - g
             if cnt[L.C_STATUS] != 0:
-                return False
+                return K.LOOP_STOP
         else:
             cnt[L.C_HORIZON if kind == L.EV_HORIZON else L.C_CELL] += 1
             b = _cycles()
             cyc[0] += b - a
             if not K.rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr,
                              nn, acc, prof, cnt, fp, ip, clk, scratch):
-                return False
+                return K.LOOP_LISTFULL
             c = _cycles()
             cyc[4] += c - b
             K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
@@ -190,11 +197,16 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             cyc[1] += d - c
             heap_update(heap, hkey, hpos, i, ev_t[i])
             cyc[2] += _cycles() - d
+        h = _cycles()
+        if far:
+            K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t,
+                              ev_kind, ev_j, ev_jc, hpos)
+        cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start
-            return False
+            return K.LOOP_REBASE
     cyc[len(PHASES)] += _cycles() - start
-    return True
+    return K.LOOP_STOP
 
 
 @njit(cache=True, _nrt=False)
@@ -207,6 +219,24 @@ def _timer_cost(m):
     return s / m
 
 
+def run_timed(sim: Simulation, events: int, cyc: np.ndarray) -> None:
+    """Process ``events`` events of ``sim`` in :func:`_timed_loop` (the ticks of its phases
+    added to ``cyc``), rebasing the clock between its calls as
+    :func:`hybridshear.edmd.kernel.run_events` does; stops early on a failure or a full list."""
+    cnt = sim.s["cnt"]
+    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
+    pbuf = K.pair_buffer(sim.s["nbr"])
+    end = int(cnt[L.C_EVENTS]) + events
+    while True:
+        why = _timed_loop(end - int(cnt[L.C_EVENTS]), *sim.kstate, cyc, scratch, pbuf)
+        if why != K.LOOP_REBASE:
+            return
+        cnt[L.C_REBASE] += 1
+        p, c, e, _, q = sim.kstate
+        K._rebase(p, c, e, q)
+        K.resort(p, c, e, q)
+
+
 def timed_profile(scene: Scene, warm: float, events: int) -> dict:
     """Where an event's time goes, measured inside the running event loop (:func:`_timed_loop`,
     the time-stamp counter read between the phases) over ``events`` events after ``warm``
@@ -216,31 +246,18 @@ def timed_profile(scene: Scene, warm: float, events: int) -> dict:
     sim.advance_collisions(int(warm * scene.n_particles / 2))
     cnt = sim.s["cnt"]
     cyc = np.zeros(len(PHASES) + 1, np.int64)
-    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
     c0, e0 = int(cnt[L.C_COLL]), int(cnt[L.C_EVENTS])
     k0 = {k: int(cnt[k]) for k in (L.C_CELL, L.C_HORIZON, L.C_INVALID)}
     over = _timer_cost(1000)
-    pbuf = K.pair_buffer(sim.s["nbr"])
-    _timed_loop(0, *sim.kstate, cyc, scratch, pbuf)  # compile
-    left = events
+    run_timed(sim, 0, cyc)  # compile
     cpu0 = time.process_time()
-    while left > 0:
-        e1 = int(cnt[L.C_EVENTS])
-        _timed_loop(min(left, 200_000), *sim.kstate, cyc, scratch, pbuf)
-        left -= int(cnt[L.C_EVENTS]) - e1
-        if cnt[L.C_STATUS] != 0:
-            break
-        t = sim.s["clk"][L.T_NOW]
-        if t > sim.s["fp"][L.REBASE]:   # what run_events does between its loops
-            cnt[L.C_REBASE] += 1
-            p, c, e, _, q = sim.kstate
-            K._rebase(p, c, e, q)
-            K.resort(p, c, e, q)
+    run_timed(sim, events, cyc)
     cpu = time.process_time() - cpu0
     ncoll = int(cnt[L.C_COLL]) - c0
     nev = int(cnt[L.C_EVENTS]) - e0
     ninv = int(cnt[L.C_INVALID]) - k0[L.C_INVALID]
-    pairs = {0: nev, 1: nev + ncoll, 2: nev + ncoll, 3: ncoll, 4: nev - ncoll - ninv, 5: ncoll}
+    pairs = {0: nev, 1: nev + ncoll, 2: nev + ncoll, 3: ncoll, 4: nev - ncoll - ninv,
+             5: nev + ncoll}
     parts = {}
     # the ticks count wall time (of other processes too, on a shared machine: in proportion):
     # the shares of the loop's ticks split its CPU time
@@ -330,6 +347,14 @@ def _print_profile(label: str, pr: dict) -> None:
     print("   unit costs: " + ", ".join(f"{k} {v:.0f} ns" for k, v in pr["unit_ns"].items()))
 
 
+def _print_timed(label: str, pr: dict) -> None:
+    tot = pr["ns_per_collision"]
+    print(f"-- in the loop: {label}, N = {pr['n']}: {tot:.0f} ns per collision (counter read "
+          f"{pr['timer_ns']:.1f} ns, subtracted)")
+    for k, v in pr["parts_ns"].items():
+        print(f"   {k:40s} {v:7.0f} ns  {100 * v / tot:5.1f} %")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sizes", default="500,4000,32000",
                    help="particle numbers of the N scaling (4k^3; '' to skip)")
@@ -343,7 +368,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--production", action="store_true",
                    help="time with the production accumulators on (stress, profiles, bond order)")
     p.add_argument("--profile", action="store_true",
-                   help="only the time breakdown of a collision in the N = 4000 scenes")
+                   help="only the time breakdown of a collision (unit costs, and in the running "
+                        "loop) in the scenes, at N = --profile-n")
+    p.add_argument("--profile-n", default=str(N_MAIN), metavar="N[,N...]",
+                   help=f"particle numbers of --profile (default {N_MAIN})")
 
 
 def _print_row(r: dict, ref: dict | None) -> None:
@@ -367,6 +395,13 @@ def main(ns: argparse.Namespace) -> int:
     if bad:
         raise InputError(f"--scenes={ns.scenes!r} is invalid: allowed a list of "
                          f"{', '.join(SCENES)}")
+    try:
+        profile_n = [int(v) for v in str(ns.profile_n).split(",") if v.strip()]
+    except ValueError:
+        profile_n = []
+    if not profile_n or min(profile_n) < 500:
+        raise InputError(f"--profile-n={ns.profile_n!r} is invalid: allowed comma-separated "
+                         f"integers 4k^3 >= 500")
     if ns.repeats < 1 or ns.collisions < 1:
         raise InputError("--repeats and --collisions are invalid: allowed integers >= 1")
     against = {}
@@ -386,10 +421,16 @@ def main(ns: argparse.Namespace) -> int:
         out = []
         for key in scenes:
             label, kw = SCENES[key]
-            pr = profile(Scene(n_particles=N_MAIN, **kw), ns.warm, ns.collisions)
-            pr["key"] = key
-            out.append(pr)
-            _print_profile(label, pr)
+            for n in profile_n:
+                pr = profile(Scene(n_particles=n, **kw), ns.warm, ns.collisions)
+                pr["key"] = key
+                out.append(pr)
+                _print_profile(label, pr)
+                tp = timed_profile(Scene(n_particles=n, **kw), ns.warm, ns.collisions)
+                tp["key"] = key
+                tp["kind"] = "in loop"
+                out.append(tp)
+                _print_timed(label, tp)
         if ns.json:
             with open(ns.json, "w") as fh:
                 json.dump(out, fh, indent=2)
