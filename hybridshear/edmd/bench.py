@@ -156,7 +156,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 cyc[2] += d - c
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
-                                      nbr, ev_t, ev_kind, ev_j, ev_jc, hpos)
+                                      nbr, nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
                 cyc[5] += _cycles() - d
                 continue
             b = _cycles()
@@ -199,8 +199,8 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             cyc[2] += _cycles() - d
         h = _cycles()
         if far:
-            K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t,
-                              ev_kind, ev_j, ev_jc, hpos)
+            K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
+                              ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
         cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start

@@ -588,8 +588,9 @@ def _prefetch_partners(i, hot, nbr, nn):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind, ev_j,
-                  ev_jc, hpos):
-    """Prefetch every row of particle p that its event reads (state, event, heap slot, list)."""
+                  ev_jc, hpos, ip):
+    """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
+    the angular velocity of rough spheres, the accounting start while measuring)."""
     prefetch(hot, p, 0)
     prefetch(ev_t, p, 0)
     prefetch(ev_kind, p, 0)
@@ -598,20 +599,23 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_
     prefetch(count, p, 0)
     prefetch(tlast, p, 0)
     prefetch(rapid, p, 0)
-    prefetch(tacc, p, 0)
+    if ip[MEASURING] != 0:
+        prefetch(tacc, p, 0)
     prefetch(nonaff, p, 0)
-    prefetch(omg, p, 0)
+    if ip[ROUGH] != 0:
+        prefetch(omg, p, 0)
     prefetch(hpos, p, 0)
     prefetch(nbr, p, 0)
     prefetch(nbr, p, 64)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
-                    ev_j, ev_jc, hpos):
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_t,
+                    ev_kind, ev_j, ev_jc, hpos, ip):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
-    partner of the next event (whose own rows were prefetched one event ago).  The particles
+    partner of the next event (whose own rows were prefetched one event ago), or, when the
+    next event rebuilds a list, the lists and rows of the neighbours it leaves.  The particles
     of successive events are scattered over the box: this way their cache misses overlap with
     an event's work instead of each stalling the event that needs them."""
     n = heap.shape[0]
@@ -622,11 +626,17 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
             km = hkey[q]
             m = q
     _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
-                  ev_j, ev_jc, hpos)
+                  ev_j, ev_jc, hpos, ip)
     a = heap[0]
     if ev_kind[a] == EV_COLLISION:
         _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
-                      ev_j, ev_jc, hpos)
+                      ev_j, ev_jc, hpos, ip)
+    else:
+        for k in range(nn[a]):
+            p = nbr[a, k]
+            prefetch(nbr, p, 0)
+            prefetch(nbr, p, 64)
+            prefetch(hot, p, 0)
 
 
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
@@ -667,7 +677,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 heap_update(heap, hkey, hpos, i, ev_t[i])
                 if far:
                     _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
-                                    ev_t, ev_kind, ev_j, ev_jc, hpos)
+                                    nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -692,8 +702,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             else:
                 return LOOP_LISTFULL
         if far:
-            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t,
-                            ev_kind, ev_j, ev_jc, hpos)
+            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
+                            ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
