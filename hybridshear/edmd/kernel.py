@@ -18,10 +18,12 @@ changes linearly, c_y and c_z are constant.
 
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
-(:func:`_event_loop`) runs without Numba's reference counting.  From ``PREFETCH_MIN_N`` particles
-on, the loop prefetches the hot rows of both partners' neighbours before a collision
-(:mod:`hybridshear.edmd.prefetch`), so that the two predictions after it do not wait for their
-cache misses one after another.
+(:func:`_event_loop`) runs without Numba's reference counting.  A prediction computes the roots
+of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
+``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) the hot
+rows of both partners' neighbours before a collision, so that the two predictions after it do
+not wait for their cache misses one after another, and at the end of every event the rows of
+the events ahead (:func:`_prefetch_ahead`).
 """
 from __future__ import annotations
 
