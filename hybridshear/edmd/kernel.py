@@ -18,10 +18,12 @@ changes linearly, c_y and c_z are constant.
 
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
-(:func:`_event_loop`) runs without Numba's reference counting.  From ``PREFETCH_MIN_N`` particles
-on, the loop prefetches the hot rows of both partners' neighbours before a collision
-(:mod:`hybridshear.edmd.prefetch`), so that the two predictions after it do not wait for their
-cache misses one after another.
+(:func:`_event_loop`) runs without Numba's reference counting.  A prediction computes the roots
+of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
+``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) the hot
+rows of both partners' neighbours before a collision, so that the two predictions after it do
+not wait for their cache misses one after another, and at the end of every event the rows of
+the events ahead (:func:`_prefetch_ahead`).
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ from numba import njit
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd import neighbours as NB
-from hybridshear.edmd.calendar import heap_build_order, heap_update
+from hybridshear.edmd.calendar import ARITY, heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
     C_EVENTS, C_GLOBAL, C_GUARD, C_HORIZON, C_INVALID, C_OVERLAPS, C_REBASE, C_STATUS, D_MAXOVERLAP,
@@ -66,16 +68,29 @@ SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
+#: rows of the prediction's work buffer: separation, relative velocity, collision time
+B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC = range(7)
+
+
+@njit(cache=True)
+def pair_buffer(nbr):
+    """The work buffer of :func:`predict` for neighbour lists ``nbr`` (one column a partner)."""
+    return np.empty((7, nbr.shape[1]))
+
+
 @njit(cache=True, error_model="numpy")
-def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk):
+def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
     is approaching collides now, never at a negative time), its shell exit or its list expiry.
 
-    The partners are read from the hot rows (position, velocity, own time: one cache line each).
-    The root is computed for every partner and discarded afterwards when the pair recedes
-    (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less than the mispredicted
-    branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0 (collide now)."""
+    The partners are read from the hot rows (position, velocity, own time: one cache line each)
+    into the rows of ``buf`` (``pair_buffer``: separation, relative velocity, root), so that the
+    roots are computed in one loop over contiguous arrays, several at a time (SIMD: square root
+    and division dominate).  The root is computed for every partner and discarded afterwards
+    when the pair recedes (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less
+    than the mispredicted branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0
+    (collide now).  The earliest root is then taken in list order (ties: the first)."""
     di = t - hot[i, HOT_TP]
     vxi = hot[i, HOT_VEL]
     vyi = hot[i, HOT_VEL + 1]
@@ -84,9 +99,8 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
     yi = hot[i, HOT_POS + 1] + vyi * di
     zi = hot[i, HOT_POS + 2] + vzi * di
     delta = NB.image_offset(t, fp, clk)
-    best_t = INF
-    best_j = -1
-    for k in range(nn[i]):
+    m = nn[i]
+    for k in range(m):
         j = nbr[i, k]
         dj = t - hot[j, HOT_TP]
         vxj = hot[j, HOT_VEL]
@@ -96,17 +110,30 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
                                           hot[j, HOT_POS + 1] + vyj * dj - yi,
                                           hot[j, HOT_POS + 2] + vzj * dj - zi,
                                           vxj - vxi, delta, fp)
-        vy = vyj - vyi
-        vz = vzj - vzi
+        buf[B_RX, k] = rx
+        buf[B_RY, k] = ry
+        buf[B_RZ, k] = rz
+        buf[B_VX, k] = vx
+        buf[B_VY, k] = vyj - vyi
+        buf[B_VZ, k] = vzj - vzi
+    for k in range(m):
+        rx = buf[B_RX, k]
+        ry = buf[B_RY, k]
+        rz = buf[B_RZ, k]
+        vx = buf[B_VX, k]
+        vy = buf[B_VY, k]
+        vz = buf[B_VZ, k]
         b = rx * vx + ry * vy + rz * vz
         q = rx * rx + ry * ry + rz * rz - 1.0
         disc = b * b - (vx * vx + vy * vy + vz * vz) * q
         tc = t + max(q, 0.0) / (math.sqrt(max(disc, 0.0)) - b)
-        if b >= 0.0 or disc <= 0.0:
-            tc = INF
-        if tc < best_t:
-            best_t = tc
-            best_j = j
+        buf[B_TC, k] = INF if (b >= 0.0 or disc <= 0.0) else tc
+    best_t = INF
+    best_j = -1
+    for k in range(m):
+        if buf[B_TC, k] < best_t:
+            best_t = buf[B_TC, k]
+            best_j = nbr[i, k]
     # the shell moves with the flow at its centre's height
     tb = hot[i, HOT_TB]
     cx = np.float64(ctr[i, 0])
@@ -195,6 +222,17 @@ def _flight_integrals(vx, vy, vz, y1, dt, gamma):
     return icx, icx2
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _bin_exit(t1, t2, y1, vy, bu, bw):
+    """When a flight from height y1 at time t1 with velocity vy leaves the profile bin bu (of
+    width bw, unwrapped); t2, the flight's end, when it moves parallel to the bins."""
+    if vy > 0.0:
+        return t1 + ((bu + 1) * bw - y1) / vy
+    if vy < 0.0:
+        return t1 + (bu * bw - y1) / vy
+    return t2
+
+
 @njit(cache=True, error_model="numpy")
 def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
@@ -225,12 +263,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     nb = ip[NBINS]
     bw = fp[LY] / nb
     bu = int(math.floor(y1 / bw))
-    if vy > 0.0:
-        tb = t1 + ((bu + 1) * bw - y1) / vy
-    elif vy < 0.0:
-        tb = t1 + (bu * bw - y1) / vy
-    else:
-        tb = t2
+    tb = _bin_exit(t1, t2, y1, vy, bu, bw)
     if tb >= t2 and 0 <= bu < nb:
         # the common case: the whole flight in one bin of the box (the loop below would give
         # the same sums: one piece of length dt from y1)
@@ -245,12 +278,7 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
     for _ in range(4 * nb + 8):
         if ta >= t2:
             break
-        if vy > 0.0:
-            tb = t1 + ((bu + 1) * bw - y1) / vy
-        elif vy < 0.0:
-            tb = t1 + (bu * bw - y1) / vy
-        else:
-            tb = t2
+        tb = _bin_exit(t1, t2, y1, vy, bu, bw)
         if tb > t2:
             tb = t2
         if tb > ta:
@@ -448,8 +476,10 @@ def predict_all(t, P, C, E, Q):
     pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
     ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
+    pbuf = pair_buffer(C.nbr)
     for i in range(pos.shape[0]):
-        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                pbuf)
     heap_build_order(E.heap, E.hkey, E.hpos, E.ev_t, original_order(P.label))
 
 
@@ -558,6 +588,59 @@ def _prefetch_partners(i, hot, nbr, nn):
         prefetch(hot, nbr[i, k], 0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind, ev_j,
+                  ev_jc, hpos, ip):
+    """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
+    the angular velocity of rough spheres, the accounting start while measuring)."""
+    prefetch(hot, p, 0)
+    prefetch(ev_t, p, 0)
+    prefetch(ev_kind, p, 0)
+    prefetch(ev_j, p, 0)
+    prefetch(ev_jc, p, 0)
+    prefetch(count, p, 0)
+    prefetch(tlast, p, 0)
+    prefetch(rapid, p, 0)
+    if ip[MEASURING] != 0:
+        prefetch(tacc, p, 0)
+    prefetch(nonaff, p, 0)
+    if ip[ROUGH] != 0:
+        prefetch(omg, p, 0)
+    prefetch(hpos, p, 0)
+    prefetch(nbr, p, 0)
+    prefetch(nbr, p, 64)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_t,
+                    ev_kind, ev_j, ev_jc, hpos, ip):
+    """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
+    event comes after the next (the earliest child of the root; usually right), and of the
+    partner of the next event (whose own rows were prefetched one event ago), or, when the
+    next event rebuilds a list, the lists and rows of the neighbours it leaves.  The particles
+    of successive events are scattered over the box: this way their cache misses overlap with
+    an event's work instead of each stalling the event that needs them."""
+    n = heap.shape[0]
+    m = 1
+    km = hkey[1]
+    for q in range(2, min(ARITY + 1, n)):
+        if hkey[q] < km:
+            km = hkey[q]
+            m = q
+    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+                  ev_j, ev_jc, hpos, ip)
+    a = heap[0]
+    if ev_kind[a] == EV_COLLISION:
+        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+                      ev_j, ev_jc, hpos, ip)
+    else:
+        for k in range(nn[a]):
+            p = nbr[a, k]
+            prefetch(nbr, p, 0)
+            prefetch(nbr, p, 64)
+            prefetch(hot, p, 0)
+
+
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
 #: rebuilt with smaller shells), the clock is due to be rebased
 LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
@@ -566,7 +649,7 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
                 rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
-                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch):
+                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
 
@@ -591,8 +674,12 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                        pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
+                if far:
+                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
+                                    nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -601,9 +688,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
-            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             heap_update(heap, hkey, hpos, i, ev_t[i])
-            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
             heap_update(heap, hkey, hpos, j, ev_t[j])
             if cnt[C_STATUS] != 0:
                 return LOOP_STOP
@@ -611,10 +698,14 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
                        acc, prof, cnt, fp, ip, clk, scratch):
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk)
+                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                        pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
             else:
                 return LOOP_LISTFULL
+        if far:
+            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
+                            ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
@@ -630,11 +721,12 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     containers down costs ~20 % per event)."""
     cnt, fp, clk = T.cnt, Q.fp, Q.clk
     scratch = np.empty(9 * max(Q.ip[NCX], 3), np.int64)
+    pbuf = pair_buffer(C.nbr)
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
                           C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
-                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch)
+                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
         if why == LOOP_STOP:
             break
         t = clk[T_NOW]
