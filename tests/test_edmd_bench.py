@@ -55,3 +55,47 @@ def test_timed_loop_processes_the_same_events_as_the_kernel():
     for k in STATE:
         assert np.array_equal(a.s[k], b.s[k]), k
     assert np.all(cyc >= 0) and cyc[:-1].sum() <= cyc[-1]
+
+
+def test_json_dash_is_standard_output_not_a_file(tmp_path, monkeypatch, capsys):
+    # it used to write a file named '-' in the working folder, the table on stderr
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", "edmd", "--scenes=", "--sizes=32", "--collisions=200", "--repeats=1",
+                 "--warm=0", "--json=-"]) == 0
+    assert not (tmp_path / "-").exists()
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["n"] for r in rows] == [32, 32]
+
+
+def _no_timing(monkeypatch):
+    from hybridshear.edmd import bench
+
+    def refuse(*a, **k):
+        raise AssertionError("timed before the flags were checked")
+    monkeypatch.setattr(bench, "measure", refuse)
+    monkeypatch.setattr(bench, "profile", refuse)
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--warm=nan"], "--warm=nan"), (["--warm=inf"], "--warm=inf"), (["--warm=-1"], "--warm"),
+    (["--sizes=300"], "n_particles=300"),            # after the N = 4000 table, before
+    (["--against=FOREIGN"], "--against"),             # KeyError traceback before
+    (["--against=PROFILE"], "--against"),
+    (["--profile", "--against=PLAIN"], "--profile"),  # silently ignored before
+    (["--json=DIR"], "--json"),                       # after the whole bench before
+])
+def test_bad_flags_are_one_line_before_any_timing(flags, words, tmp_path, monkeypatch, capsys):
+    _no_timing(monkeypatch)
+    (tmp_path / "foreign.json").write_text(json.dumps([{"n_particles": 1000, "threads": 1}]))
+    (tmp_path / "profile.json").write_text(json.dumps([{"n": 4000, "key": "elastic",
+                                                        "ns_per_collision": 1.0}]))
+    (tmp_path / "plain.json").write_text(json.dumps([{"n": 500, "key": "elastic",
+                                                      "table": "scaling",
+                                                      "collisions_per_cpu_s": 1.0}]))
+    subs = {"FOREIGN": tmp_path / "foreign.json", "PROFILE": tmp_path / "profile.json",
+            "PLAIN": tmp_path / "plain.json", "DIR": tmp_path}
+    for k, v in subs.items():
+        flags = [f.replace(k, str(v)) for f in flags]
+    assert main(["bench", "edmd", "--scenes=sheared", "--sizes=32", *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and ("invalid" in err or "allowed" in err)

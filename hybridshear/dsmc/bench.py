@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaError
 
 from hybridshear.dsmc import kernels as K
 
@@ -174,7 +175,16 @@ def alternate(other, n: int, phi: float, e_n: float, drive: str, dt: float, work
     for name, mod in (("other", other), ("this", K)):
         st = (rep._v.copy(), rep._state.copy(), rep._prm.copy(), np.zeros(K.ACC_SIZE),
               rep._rng.copy(), mod.workspace(n))
-        mod.run_steps(st[0], K.SORT_EVERY, *st[1:])  # compile, settle the majorant
+        try:
+            mod.run_steps(st[0], K.SORT_EVERY, *st[1:])  # compile, settle the majorant
+        except (TypeError, ValueError, IndexError, AttributeError, NumbaError) as exc:
+            if mod is K:
+                raise
+            from hybridshear.errors import InputError
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise InputError(f"--kernels-from: its run_steps does not take this package's "
+                             f"state ({type(exc).__name__}: {first}); allowed a DSMC kernels.py "
+                             f"of the same interface") from None
         sides[name] = (mod, st)
     t = {"other": [], "this": []}
     for r in range(rounds):
@@ -304,7 +314,7 @@ def main(ns) -> int:
     from hybridshear.errors import InputError
     try:
         sizes = [int(float(s)) for s in ns.sizes.split(",") if s.strip()]
-    except ValueError:
+    except (ValueError, OverflowError):
         raise InputError(f"--sizes={ns.sizes!r} is invalid: allowed comma-separated integers >= 2")
     if not sizes or min(sizes) < 2:
         raise InputError(f"--sizes={ns.sizes!r} is invalid: allowed comma-separated integers >= 2")
@@ -317,20 +327,32 @@ def main(ns) -> int:
     if not threads or min(threads) < 1:
         raise InputError(f"--threads={ns.threads!r} is invalid: allowed comma-separated "
                          f"integers >= 1")
+    from hybridshear.bench import check_bench_paths, number, read_rows
+    number("--particle-steps", ns.work)
+    if ns.against and (ns.kernels_from or ns.profile):
+        mode = "--kernels-from" if ns.kernels_from else "--profile"
+        raise InputError(f"--against is invalid with {mode}: allowed only with the plain bench "
+                         f"(its ratio is to a plain bench's --json)")
+    from hybridshear.dsmc.scene import DSMCScene
+    for n in sizes:  # a bad scene value is refused before anything is imported or timed
+        DSMCScene(phi=ns.phi, e_n=ns.e_n, n_particles=n, drive=ns.drive, dt=ns.dt)
+    check_bench_paths(ns.json_path, {"--against": ns.against, "--kernels-from": ns.kernels_from})
     against = {}
     if ns.against:
-        try:
-            with open(ns.against) as fh:
-                against = {(r["n_particles"], r.get("threads", 1)): r for r in json.load(fh)}
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"--against={ns.against!r} is invalid: allowed a DSMC bench JSON "
-                             f"file ({exc})") from None
+        rows = read_rows("--against", ns.against,
+                         {"n_particles": int, "ns_per_particle_step": (int, float)},
+                         "a DSMC bench JSON file (--json of the plain bench)")
+        against = {(r["n_particles"], r.get("threads", 1)): r for r in rows}
     if ns.kernels_from:
         try:
             other = _load_kernels(ns.kernels_from)
         except (OSError, ImportError, SyntaxError) as exc:
             raise InputError(f"--kernels-from={ns.kernels_from!r} is invalid: allowed a DSMC "
                              f"kernels.py ({exc})") from None
+        missing = [f for f in ("run_steps", "workspace") if not callable(getattr(other, f, None))]
+        if missing:
+            raise InputError(f"--kernels-from={ns.kernels_from!r} is invalid (no "
+                             f"{' or '.join(missing)}): allowed a DSMC kernels.py")
         print(f"{ns.kernels_from} (other) against this package's kernels, alternated in one "
               f"process, {ns.repeats} rounds each; {'CPU' if threads[0] == 1 else 'wall'} time, "
               f"{threads[0]} thread(s); {_load()}", flush=True)

@@ -385,6 +385,7 @@ def _print_row(r: dict, ref: dict | None) -> None:
 
 def main(ns: argparse.Namespace) -> int:
     from hybridshear.errors import InputError
+    from hybridshear.io.atomic import write_text_atomic
     try:
         sizes = [int(s) for s in ns.sizes.split(",") if s.strip()]
     except ValueError:
@@ -404,14 +405,19 @@ def main(ns: argparse.Namespace) -> int:
                          f"integers 4k^3 >= 500")
     if ns.repeats < 1 or ns.collisions < 1:
         raise InputError("--repeats and --collisions are invalid: allowed integers >= 1")
+    from hybridshear.bench import check_bench_paths, number, read_rows
+    number("--warm", ns.warm, zero_ok=True)
+    if ns.against and ns.profile:
+        raise InputError("--against is invalid with --profile: allowed only with the rate table "
+                         "(its ratio is to a table's --json)")
+    check_bench_paths(ns.json, {"--against": ns.against})
+    for n in sizes:  # a bad N is refused before the N = 4000 table is timed
+        Scene(n_particles=n, **SCENES["sheared"][1])
     against = {}
     if ns.against:
-        try:
-            with open(ns.against) as fh:
-                old = json.load(fh)
-        except (OSError, ValueError) as exc:
-            raise InputError(f"--against={ns.against!r} is invalid: allowed a bench JSON file "
-                             f"({exc})") from None
+        old = read_rows("--against", ns.against, {"key": str, "table": str, "n": int,
+                                                  "collisions_per_cpu_s": (int, float)},
+                        "an EDMD bench JSON file (--json of the rate table)")
         against = {(r["key"], r["table"], r["n"]): r for r in old}
     head = (f"{'scene':38s} {'N':>7s} {'coll/cpu s':>12s} {'coll/wall s':>12s} {'cost/N0':>9s} "
             f"{'B/particle':>10s} {'events/coll':>11s}")
@@ -432,8 +438,7 @@ def main(ns: argparse.Namespace) -> int:
                 out.append(tp)
                 _print_timed(label, tp)
         if ns.json:
-            with open(ns.json, "w") as fh:
-                json.dump(out, fh, indent=2)
+            write_text_atomic(ns.json, json.dumps(out, indent=2))
         return 0
     rows = []
     jobs = [("main", k, N_MAIN) for k in scenes]
@@ -457,6 +462,5 @@ def main(ns: argparse.Namespace) -> int:
         rows.append(r)
         _print_row(r, against.get((key, tab, n)))
     if ns.json:
-        with open(ns.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
+        write_text_atomic(ns.json, json.dumps(rows, indent=2))
     return 0
