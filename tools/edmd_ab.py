@@ -32,14 +32,34 @@ def main() -> None:
     p.add_argument("mode", nargs="?", default="both", choices=("plain", "measure", "both"))
     p.add_argument("warm", nargs="?", type=float, default=10.0)
     ns = p.parse_args()
+    import math
+    from pathlib import Path
+    if not (Path(ns.base) / "hybridshear_base" / "__init__.py").is_file():
+        p.error(f"--base {ns.base}: holds no hybridshear_base package; allowed a folder made as "
+                f"this tool's docstring says")
+    if ns.rounds < 1 or ns.chunk < 1:
+        p.error(f"rounds={ns.rounds}, chunk={ns.chunk} are invalid: allowed integers >= 1")
+    if not (math.isfinite(ns.warm) and ns.warm >= 0):
+        p.error(f"warm={ns.warm} is invalid: allowed a finite number >= 0")
+    from hybridshear.edmd import bench as B
+    from hybridshear.errors import SceneError
+    from hybridshear.scene import Scene
+    bad = [k for k in ns.scenes.split(",") if k not in B.SCENES]
+    if bad:
+        p.error(f"scenes={ns.scenes!r} is invalid: allowed a list of {', '.join(B.SCENES)}")
+    try:
+        sizes = [int(x) for x in ns.sizes.split(",")]
+        for n in sizes:
+            Scene(n_particles=n, **B.SCENES["sheared"][1])
+    except (ValueError, SceneError) as exc:
+        p.error(f"sizes={ns.sizes!r} is invalid: {exc}")
     sys.path.insert(0, ns.base)
     import hybridshear.edmd.simulation as SN
     import hybridshear.scene as ScN
     import hybridshear_base.edmd.simulation as SB
     import hybridshear_base.scene as ScB
-    from hybridshear.edmd import bench as B
     modes = {"measure": (True,), "plain": (False,), "both": (False, True)}[ns.mode]
-    for n in (int(x) for x in ns.sizes.split(",")):
+    for n in sizes:
         for key in ns.scenes.split(","):
             kw = B.SCENES[key][1]
             sims = {}
