@@ -1,11 +1,11 @@
-"""hybridshear.workflow.protocol: the ``--until HH:MM`` deadline."""
+"""hybridshear.workflow.protocol: the ``--until HH:MM`` deadline and the ``OUT`` folder."""
 from __future__ import annotations
 
 import datetime as dt
 
 import pytest
 
-from hybridshear.workflow.protocol import deadline
+from hybridshear.workflow.protocol import deadline, out_folder, workflow_arguments
 
 
 def test_deadline_is_today_or_tomorrow_at_that_time():
@@ -24,3 +24,18 @@ def test_deadline_is_today_or_tomorrow_at_that_time():
 def test_an_invalid_deadline_is_refused_naming_the_flag(text):
     with pytest.raises(ValueError, match=r"--until .* is invalid: allowed HH:MM"):
         deadline(text)
+
+
+def test_out_folder_is_made_or_refused_in_one_line(tmp_path, capsys):
+    assert out_folder(tmp_path / "a" / "b").is_dir()
+    (tmp_path / "f").write_text("x")
+    # a file as OUT was a FileExistsError traceback (atlas.py --report, every workflow's mkdir)
+    with pytest.raises(ValueError, match=r"^OUT .*f: is a file; allowed a folder$"):
+        out_folder(tmp_path / "f")
+    with pytest.raises(ValueError, match=r"OUT .*sub: has a file as a parent folder"):
+        out_folder(tmp_path / "f" / "sub")
+    with pytest.raises(SystemExit) as e:
+        workflow_arguments("doc", [str(tmp_path / "f")], "quick")
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().endswith("is a file; allowed a folder")
+    assert (tmp_path / "f").read_text() == "x"

@@ -47,7 +47,7 @@ from hybridshear.planner.model import plan
 from hybridshear.sweep.store import Store
 from hybridshear.workflow import atlas
 from hybridshear.workflow.atlas_report import write_report
-from hybridshear.workflow.protocol import deadline
+from hybridshear.workflow.protocol import deadline, out_folder
 
 ROOT = Path(__file__).resolve().parent
 #: the reference must be this many times more precise than the tolerance it judges
@@ -215,13 +215,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="start no new point after this time of day")
     ap.add_argument("--cost", action="store_true", help="print the cost summary and exit")
     ns = ap.parse_args(argv)
+    design = atlas.QUICK if ns.quick else atlas.FULL
+    out = ns.out or (Path("/tmp/atlas_quick") if ns.quick else ROOT / "results" / "atlas")
     try:
         until = deadline(ns.until)
+        if not ns.cost:  # (--cost only reads)
+            out_folder(out)
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
-    design = atlas.QUICK if ns.quick else atlas.FULL
-    out = ns.out or (Path("/tmp/atlas_quick") if ns.quick else ROOT / "results" / "atlas")
     store = Store(out / "store")
     lammps = not ns.no_lammps
     if ns.cost:

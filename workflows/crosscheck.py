@@ -46,6 +46,7 @@ from pathlib import Path
 from hybridshear.workflow.crosscheck import (ALPHAS, ENSKOG_PHIS, GAP_PHIS, QUANTITIES, Row,
                                              carnahan_starling_rows, compare_edmd_dsmc, edmd_usf,
                                              lammps_ladder)
+from hybridshear.workflow.protocol import out_folder
 
 
 def _f(v: float, e: float | None = None) -> str:
@@ -80,7 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--finite-size", action="store_true", help="N = 500 vs 2048 at phi = 0.05")
     ns = ap.parse_args(argv)
-    ns.out.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(ns.out)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     rows: list[Row] = []
     notes: list[str] = []
     timings: dict[str, float] = {}

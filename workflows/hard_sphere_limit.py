@@ -22,6 +22,7 @@ import numpy as np
 
 from hybridshear.io.result import read_result
 from hybridshear.lammps import ladder as L
+from hybridshear.workflow.protocol import out_folder
 
 PANELS = (("T", "T / (γ̇d)²"), ("pressure", "p / (mγ̇²/d)"), ("shear_stress", "−P_xy / (mγ̇²/d)"),
           ("nu", "ν (contact starts / volume / time)"), ("coordination", "Z (contacts per sphere)"))
@@ -118,7 +119,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--produce-strain", type=float, default=20.0)
     ns = ap.parse_args(argv)
     out = ns.out or ns.ladder
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(out)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     if ns.run:
         from hybridshear.cli import main as cli
         args = ["ladder", "--phi", str(ns.phi), "--e-n", str(ns.e_n), "--e-t", str(ns.e_t),

@@ -54,7 +54,7 @@ from pathlib import Path
 from hybridshear.edmd.scene import Scene
 from hybridshear.sweep import Store, run_sweep, scene_hash
 from hybridshear.sweep.table import write_csv
-from hybridshear.workflow.protocol import deadline
+from hybridshear.workflow.protocol import deadline, out_folder
 from hybridshear.workflow.sheared_figures import write_figures
 from hybridshear.workflow.sheared_paper import (FAMILIES, ORDER_E_N, ORDER_N, TABLE2_FAMILIES,
                                                 paper_top)
@@ -138,7 +138,11 @@ def main(argv=None) -> int:
                     help="with --table1: start no new point after this local time (HH:MM)")
     ns = ap.parse_args(argv)
     out = ns.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(out)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     pr = protocol(ns.quick)
     if ns.table1:
         try:

@@ -45,7 +45,7 @@ from hybridshear.io.rows import write_rows
 from hybridshear.scene import Scene
 from hybridshear.sweep.point import run_point
 from hybridshear.sweep.store import Store, scene_hash
-from hybridshear.workflow.protocol import deadline
+from hybridshear.workflow.protocol import deadline, out_folder
 from hybridshear.workflow.sheared_states import Q6_RANDOM
 
 HERE = Path(__file__).resolve().parent
@@ -184,10 +184,10 @@ def main(argv=None) -> int:
     ns = ap.parse_args(argv)
     try:
         until = deadline(ns.until)
+        out_folder(ns.out)
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
-    ns.out.mkdir(parents=True, exist_ok=True)
     store = Store(ns.out / "store")
     keys = [k for t in tiers()[: ns.tier] for k in t if ns.n is None or k[0] in ns.n]
     if not ns.no_run:

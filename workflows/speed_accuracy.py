@@ -50,7 +50,7 @@ from hybridshear.dsmc.scene import DSMCScene
 from hybridshear.lammps.scene import LammpsScene
 from hybridshear.scene import Scene
 from hybridshear.sweep.store import Store
-from hybridshear.workflow.protocol import adopt, run_in_store
+from hybridshear.workflow.protocol import adopt, out_folder, run_in_store
 from hybridshear.workflow.speed import (BIAS_REASON, LABELS, QUANTITIES, pareto, point_row,
                                        short_reason)
 
@@ -269,7 +269,11 @@ def main(argv: list[str] | None = None) -> int:
     cfg = FULL if ns.full else QUICK
     lammps = not ns.no_lammps
     out = ns.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(out)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     warm_up(lammps)
     per = 1 + len(cfg["edmd"]) + len(cfg["dsmc"]) + (len(cfg["lammps"]) if lammps else 0)
     rows: list[dict] = []

@@ -39,6 +39,7 @@ import numpy as np
 from hybridshear.io.atomic import write_text_atomic
 from hybridshear.io.rows import write_rows
 from hybridshear.theory.stability import critical_size
+from hybridshear.workflow.protocol import out_folder
 
 from hybridshear.workflow.stability import (ALPHAS, LATE, PHIS, SIZES, THRESHOLD,  # noqa: F401
                                          amplitudes, box_length, critical_rows, run_box,
@@ -119,7 +120,12 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny boxes, short strain (smoke test)")
     args = ap.parse_args(argv)
     rdir = args.out / "runs"
-    rdir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(args.out)
+        out_folder(rdir)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     sizes = [int(x) for x in args.sizes.split(",")] if not args.quick else [108, 256]
     strain = args.strain if not args.quick else 10.0
     todo = [tuple(float(v) for v in p.split(":")) for p in args.points.split(",") if p]

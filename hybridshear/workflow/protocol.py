@@ -56,8 +56,31 @@ def workflow_arguments(doc: str, argv: list[str] | None, quick_help: str, *,
     if configure is not None:
         configure(ap)
     args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        out_folder(args.out)
+    except ValueError as exc:
+        ap.exit(2, f"{exc}\n")
     return args, Store(args.out / "store")
+
+
+def out_folder(path: Path) -> Path:
+    """Make a workflow's output folder ``OUT`` (with its parents), or refuse it in one line.
+
+    Raises
+    ------
+    ValueError
+        ``path`` is a file, lies under a file, or its nearest existing folder cannot be written
+        (before, ``mkdir`` failed with a traceback, or the run failed when it first wrote).
+    """
+    from hybridshear.errors import InputError
+    from hybridshear.io.paths import check_paths
+    try:
+        check_paths(dirs={"OUT": path})
+    except InputError as exc:
+        raise ValueError(str(exc)) from None
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def deadline(text: str | None, *, next_day: bool = True) -> float | None:
