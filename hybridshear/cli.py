@@ -10,11 +10,12 @@ import argparse
 import difflib
 import importlib
 import os
+import signal
 import sys
 
 from hybridshear.errors import (InputError, LammpsUnavailable, SceneError,  # noqa: F401
                                 Terminated, clear_unhandled_interrupt_flag, interrupts_not_lost,
-                                sigterm_raises)
+                                sigterm_raises, take_swallowed)
 
 #: modules that register subcommands; a module not yet present is skipped
 COMMAND_MODULES = (
@@ -200,8 +201,26 @@ def _main(argv: list[str] | None) -> int:
         return _interrupted(exc, ns.command)
     except ImportError as exc:  # a module the command imports on first use
         if (ki := _interrupt_behind(exc)) is None:
+            if (ki := _swallowed()) is None:
+                raise
+        return _interrupted(ki, ns.command)
+    except Exception:
+        # an interrupt swallowed inside a callback from C left the code around it broken (Numba
+        # compiling: "no compiled object yet"): the interrupt is what happened, not a failure
+        if (ki := _swallowed()) is None:
             raise
         return _interrupted(ki, ns.command)
+
+
+def _swallowed() -> KeyboardInterrupt | None:
+    """The interrupt swallowed earlier in this command, if any (:func:`take_swallowed`)."""
+    signum = take_swallowed()
+    if signum is None:
+        return None
+    exc = KeyboardInterrupt()
+    if signum != signal.SIGINT:
+        exc.signum = signum
+    return exc
 
 
 if __name__ == "__main__":

@@ -116,13 +116,17 @@ def interrupts_not_lost() -> Iterator[None]:
         exc = unraisable.exc_value
         if isinstance(exc, KeyboardInterrupt):
             signum = int(getattr(exc, "signum", 0) or signal.SIGINT)
+            SWALLOWED.append(signum)
             t = threading.Timer(REDELIVER_S, _thread.interrupt_main, (signum,))
             t.daemon = True
             timers.append(t)
+            _TIMERS.append(t)
             t.start()
             return
         old(unraisable)
     sys.unraisablehook = hook
+    SWALLOWED.clear()
+    _TIMERS.clear()
     try:
         yield
     finally:
@@ -130,6 +134,26 @@ def interrupts_not_lost() -> Iterator[None]:
             t.cancel()
         if sys.unraisablehook is hook:
             sys.unraisablehook = old
+
+
+#: signal numbers of the interrupts swallowed (raised inside a callback from C) in the current
+#: :func:`interrupts_not_lost` block.  The code around such a callback may fail afterwards in its
+#: own way (Numba's cache hook: ``RuntimeError: no compiled object yet``, before the interrupt
+#: comes again): the command line then reports the interrupt, not that error
+SWALLOWED: list[int] = []
+_TIMERS: list[threading.Timer] = []
+
+
+def take_swallowed() -> int | None:
+    """The signal number of the first interrupt swallowed in the current
+    :func:`interrupts_not_lost` block (None: none), its pending redelivery cancelled: the caller
+    reports it."""
+    for t in _TIMERS:
+        t.cancel()
+    _TIMERS.clear()
+    signum = SWALLOWED[0] if SWALLOWED else None
+    SWALLOWED.clear()
+    return signum
 
 
 def clear_unhandled_interrupt_flag() -> None:

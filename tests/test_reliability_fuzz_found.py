@@ -429,3 +429,34 @@ def test_run_theory_below_phi_min_is_one_line(capsys):
                    "pressure", "--max-cpu", "20", "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "phi" in err[0], err
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_error_after_a_swallowed_interrupt_is_reported_as_the_interrupt(monkeypatch, capsys,
+                                                                          sig, code):
+    """SIGINT 35 s into ``hybridshear edmd`` on a cold Numba cache: the interrupt was raised inside
+    llvmlite's object-cache callback (swallowed, to come again 50 ms later), and Numba, whose
+    compiled object was never stored, failed at once with ``RuntimeError: no compiled object
+    yet``: a traceback and exit 1.  Now: the interrupt, one line, 130/143."""
+    import ctypes
+    import time
+
+    from hybridshear.theory import command as tc
+
+    def run_eta(ns):
+        def hook():
+            os.kill(os.getpid(), sig)
+            for _ in range(100000):
+                pass
+        ctypes.CFUNCTYPE(None)(hook)()
+        raise RuntimeError("no compiled object yet for <Library 'predict_all'>")
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    monkeypatch.setattr(tc, "run_eta", run_eta)
+    try:
+        rc = cli.main(["theory", "eta", "--phi", "0.3", "--e-n", "0.9"])
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+    err = capsys.readouterr().err
+    assert rc == code
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err and "Traceback" not in err
+    time.sleep(0.1)  # the redelivery was cancelled: no second interrupt arrives
