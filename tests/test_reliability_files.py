@@ -340,6 +340,21 @@ def test_refused_resume_touches_no_output(tmp_path, capsys):
         assert _tree(tmp_path) == before, extra
 
 
+def test_resume_refuses_outputs_on_its_remembered_trajectory(tmp_path, capsys):
+    """``--resume run.ck --checkpoint traj.h5md`` (or ``--json traj.h5md``), the trajectory the
+    checkpoint remembers: the checkpoint (or the result document) replaced the trajectory, since
+    only the flags given were checked against each other.  Now refused, nothing touched."""
+    from hybridshear.cli import main
+    ck = _checkpointed_run(main, tmp_path / "run.ck", tmp_path / "traj.h5md", "0.4", "0.8", "1")
+    capsys.readouterr()
+    before = _tree(tmp_path)
+    for flag in ("--checkpoint", "--json"):
+        rc = main(["edmd", "--resume", str(ck), "--quiet", flag, str(tmp_path / "traj.h5md")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "trajectory of --resume" in err[0], err
+        assert _tree(tmp_path) == before, flag
+
+
 def test_resume_refused_by_its_trajectory_leaves_it_untouched(tmp_path, capsys):
     """Seed 2027, case 1573: a run with --h5md interrupted, then ``--resume run.ck --tc-time
     1e-6`` (the trajectory's scene has 1e-7): refused, exit 2, but the H5MD file had been opened

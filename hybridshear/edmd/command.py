@@ -126,6 +126,12 @@ def build_from_args(ns: argparse.Namespace):
         sim = Simulation.from_checkpoint(ns.resume, Scene(**base))
         out = _resume_outputs(ns, sim)
         out["checkpoint"] = ns.checkpoint or ns.resume
+        # the outputs the checkpoint remembers collide with new ones too (--checkpoint or --json
+        # on the trajectory replaced it): refused before any work
+        from hybridshear.io.paths import check_paths
+        check_paths({"--json": out["json"], "the trajectory of --resume": out["h5md"],
+                     "--checkpoint": out["checkpoint"]}, text=("--json",), stdout=("--json",),
+                    inputs={"--resume": ns.resume}, same_ok=[("--checkpoint", "--resume")])
     else:
         scene = EDMDScene.from_args(ns)
         problem = steady_state_problem(scene)
