@@ -367,3 +367,15 @@ def test_resume_refused_by_its_trajectory_leaves_it_untouched(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "tc_time" in err[0], err
     assert _tree(tmp_path) == before
+
+
+def test_a_checkpoint_that_is_a_device_or_fifo_is_not_called_missing(tmp_path):
+    """``--resume /dev/null`` said "checkpoint /dev/null: not found"."""
+    from hybridshear.io.checkpoint import CheckpointError, load_checkpoint
+    fifo = tmp_path / "ck.fifo"
+    os.mkfifo(fifo)
+    for p in ("/dev/null", fifo, tmp_path):
+        with pytest.raises(CheckpointError, match="is not a regular file; allowed a checkpoint"):
+            load_checkpoint(p, "edmd")
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "none.ck", "edmd")

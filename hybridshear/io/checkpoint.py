@@ -38,6 +38,9 @@ def load_checkpoint(path: str | Path, method: str) -> tuple[dict[str, Any], dict
     """Read a checkpoint; raise :class:`CheckpointError` naming the file if it is unusable."""
     path = Path(path)
     if not path.is_file():
+        if path.exists():  # /dev/null, a FIFO (never opened: it could block), a folder
+            raise CheckpointError(f"checkpoint {path}: is not a regular file; allowed a "
+                                  f"checkpoint file")
         raise CheckpointError(f"checkpoint {path}: not found")
     try:
         with np.load(path, allow_pickle=False) as z:
