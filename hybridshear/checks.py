@@ -235,7 +235,7 @@ def _floats(x: Iterable) -> np.ndarray | None:
 def _conserved(key: str, y: np.ndarray) -> str | None:
     """Why ``y`` counts as conserved (its spread within :data:`CONSERVED_SPREAD` of its mean),
     or None."""
-    scale = abs(float(np.mean(y)))
+    scale = float(np.max(np.abs(y)))  # (the mean of huge values overflows)
     spread = float(np.ptp(y))
     if scale > 0 and spread <= CONSERVED_SPREAD * scale:
         return (f"{key} is conserved: its {y.size} block means spread by {spread / scale:.1e} "
@@ -310,7 +310,8 @@ def decorrelation(doc: Mapping, series: Mapping | None = None,
             out.append(skipped(f"decorrelation_{key}", f"no per-block series of {key} in the "
                                                        "document"))
             continue
-        why = _conserved(key, y) if y.size else None
+        # (fewer blocks than the test needs say nothing, constant or not)
+        why = _conserved(key, y) if y.size >= 4 else None
         if why is not None:
             out.append(check(f"decorrelation_{key}", 0.0, None, True,
                              why + ": its error is zero, not underestimated"))

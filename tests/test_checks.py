@@ -515,3 +515,23 @@ def test_a_conserved_temperature_is_steady_and_its_zero_error_trusted():
     drift = {"T": list(1.0 + np.linspace(0.0, 1e-6, 20) + 1e-8 * rng.standard_normal(20))}
     bad = C.steady_state(doc, drift, names=("T",))[0]
     assert bad["name"] == "steady_state_T" and bad["passed"] is False
+
+
+@pytest.mark.parametrize("y", [[1.0], [1.0, 1.0, 1.0], [math.nan] * 20, [math.inf] * 20,
+                               [-math.inf] * 20, [1.0] * 19 + [math.nan]])
+def test_a_constant_series_too_short_or_not_finite_is_not_conserved(y):
+    """One to three equal blocks passed decorrelation_T as "conserved" (the test needs 4); a
+    constant NaN or inf series must not pass either."""
+    doc = {"method": "edmd", "scene": {"shear_rate": 0.0, "e_n": 1.0, "n_blocks": len(y)}}
+    got = C.steady_state(doc, {"T": y}, names=("T",)) + C.decorrelation(doc, {"T": y},
+                                                                         names=("T",))
+    assert [c["passed"] for c in got] == [None, None, None], got
+
+
+def test_a_conserved_series_of_huge_values_is_judged_without_overflow():
+    import warnings
+    doc = {"method": "edmd", "scene": {"shear_rate": 0.0, "e_n": 1.0, "n_blocks": 20}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = C.decorrelation(doc, {"T": [1e308] * 20}, names=("T",))
+    assert got[0]["passed"] is True and "conserved" in got[0]["why"]
