@@ -161,6 +161,23 @@ def test_cli_json_and_text(capsys, tmp_path):
     assert P.load_model(out)["schema"] == P.MODEL_SCHEMA
 
 
+def test_write_model_never_replaces_an_input_nor_makes_a_file_named_dash(tmp_path, monkeypatch,
+                                                                         capsys):
+    """``--write-model`` on the ``--refit`` CSV replaced the CSV with the model; ``-`` wrote a
+    file named '-'.  Both refused in one line, nothing written."""
+    import shutil
+    monkeypatch.chdir(tmp_path)
+    sa = tmp_path / "sa.csv"
+    shutil.copy(SA, sa)
+    before = sa.read_bytes()
+    for target in (str(sa), "-", str(tmp_path)):
+        rc = main(["plan", "--phi", "0.3", "--e-n", "0.9", "--observable", "p", "--refit",
+                   str(sa), "--write-model", target])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "--write-model" in err[0], (target, err)
+    assert sa.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["sa.csv"]
+
+
 def _ref(phi, column):
     r = next(r for r in P.read_rows(SA) if r["phi"] == phi and r["reference"])
     return float(r[column]), float(r[column + "_err"])

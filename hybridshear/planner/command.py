@@ -71,6 +71,11 @@ def main(ns: argparse.Namespace) -> int:
     if (ns.crosscheck or ns.rough or ns.diffusion or ns.write_model) and not ns.refit:
         raise InputError("--crosscheck/--rough/--diffusion/--write-model are invalid without "
                          "--refit CSV")
+    from hybridshear.io.paths import check_paths
+    # (the model replaced an input CSV named by --write-model; '-' made a file named '-')
+    check_paths({"--write-model": ns.write_model}, text=("--write-model",),
+                inputs={f"--{k}": getattr(ns, k) for k in ("refit", "crosscheck", "rough",
+                                                            "diffusion")})
     if ns.refit:
         try:
             model = fit_model(ns.refit, ns.crosscheck, ns.rough, ns.diffusion)
@@ -78,7 +83,8 @@ def main(ns: argparse.Namespace) -> int:
             raise InputError(f"--refit={ns.refit!r} is invalid: not a speed_accuracy CSV "
                              f"({type(exc).__name__}: {exc})") from None
         if ns.write_model:
-            Path(ns.write_model).write_text(json.dumps(model, indent=1) + "\n")
+            from hybridshear.io.atomic import write_text_atomic
+            write_text_atomic(ns.write_model, json.dumps(model, indent=1) + "\n")
     else:
         try:
             model = load_model(ns.model)
