@@ -27,3 +27,11 @@ def test_bad_arguments_are_one_line(args, words, tmp_path):
     assert r.returncode == 2, r.stderr
     err = r.stderr.strip().splitlines()
     assert words in err[-1] and "allowed" in err[-1] and "Traceback" not in r.stderr
+
+
+def test_help_shows_how_to_make_the_old_version():
+    # docs/howto.md sends the reader to --help, which listed bare argument names
+    r = subprocess.run([sys.executable, str(TOOL), "--help"], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and "git archive main hybridshear" in r.stdout
+    assert "hybridshear_base" in r.stdout and "collisions per stretch" in r.stdout

@@ -23,14 +23,18 @@ import time
 
 
 def main() -> None:
-    p = argparse.ArgumentParser()
+    # (the docstring is the recipe for the old version: --help shows it)
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--base", required=True, help="directory holding hybridshear_base")
-    p.add_argument("scenes")
-    p.add_argument("sizes")
-    p.add_argument("rounds", type=int)
-    p.add_argument("chunk", type=int)
-    p.add_argument("mode", nargs="?", default="both", choices=("plain", "measure", "both"))
-    p.add_argument("warm", nargs="?", type=float, default=10.0)
+    p.add_argument("scenes", help="comma-separated keys of hybridshear.edmd.bench.SCENES")
+    p.add_argument("sizes", help="comma-separated N (4k^3)")
+    p.add_argument("rounds", type=int, help="alternated stretches per version")
+    p.add_argument("chunk", type=int, help="collisions per stretch")
+    p.add_argument("mode", nargs="?", default="both", choices=("plain", "measure", "both"),
+                   help="production accumulators off, on, or both (default)")
+    p.add_argument("warm", nargs="?", type=float, default=10.0,
+                   help="warm-up, collisions per particle (default 10)")
     ns = p.parse_args()
     import math
     from pathlib import Path
