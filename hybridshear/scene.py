@@ -259,6 +259,9 @@ class BaseScene:
         data = read_toml(path, "scene file")
         if "scene" in data and isinstance(data["scene"], dict):
             data = data["scene"]
+        if not data:  # an empty (or truncated to nothing) file: not a scene of all defaults
+            raise SceneError(f"scene file {path}: holds no scene keys; allowed a TOML file of "
+                             f"scene keys (phi = 0.5, e_n = 0.9, …)")
         try:
             return cls.from_dict(data)
         except SceneError as exc:

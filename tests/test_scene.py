@@ -54,6 +54,15 @@ def test_corrupt_toml_names_file(tmp_path):
         Scene.from_toml(p)
 
 
+@pytest.mark.parametrize("text", ["", "# nothing yet\n", "[scene]\n"])
+def test_an_empty_scene_file_is_refused_not_read_as_the_defaults(tmp_path, text):
+    # `hybridshear edmd --scene empty.toml` ran the default scene (exit 0)
+    p = tmp_path / "empty.toml"
+    p.write_text(text)
+    with pytest.raises(SceneError, match="empty.toml: holds no scene keys"):
+        Scene.from_toml(p)
+
+
 def test_every_method_has_the_same_default_phi():
     """One default state point: `theory` used 0.2 where every other command used 0.5."""
     import dataclasses
