@@ -115,6 +115,17 @@ def test_dsmc_with_a_collision_cap_below_one_block_of_samples(tmp_path, capsys):
     assert out.is_file()
 
 
+def test_dsmc_json_to_stdout_is_the_document_alone(capsys):
+    """``dsmc --json -``: stdout is the document, the summary on stderr, and no "wrote -"."""
+    import json
+    rc = cli.main(["dsmc", "--phi", "0.3", "--e-n", "0.5", "--n-particles", "333", "--drive",
+                   "antidrag", "--equilibrate", "0", "--produce", "5", "--n-blocks", "2",
+                   "--max-collisions", "10", "--quiet", "--json", "-"])
+    out, err = capsys.readouterr()
+    assert rc in (0, 1) and json.loads(out)["schema"] == "hybridshear.result/1"
+    assert "wrote -" not in err
+
+
 def test_damaged_h5md_is_one_line_for_analyze_and_start(tmp_path, monkeypatch, capsys):
     """``analyze bad.h5md`` of an H5MD file with flipped bits (campaign seed 3, case 167): h5py
     raised RuntimeError ("Unable to synchronously check link existence (unknown symbol table

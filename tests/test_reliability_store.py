@@ -224,3 +224,14 @@ def test_readonly_finished_store_needs_no_write(computed, tmp_path):
             subprocess.run(["chattr", "-i", str(store)])
         else:
             store.chmod(0o755)
+
+
+def test_dry_run_on_a_store_that_is_a_file_is_one_line(tmp_path, capsys):
+    # it was "existing.txt/<hash>.json: Not a directory", exit 1
+    f = tmp_path / "existing.txt"
+    f.write_text("x\n")
+    rc = main(["sweep", "--store", str(f), "--phi", "0.3",
+               *[f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()], "--dry-run"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "is a file; allowed a folder" in err[0], err
+    assert f.read_text() == "x\n"

@@ -41,7 +41,8 @@ def main(ns) -> int:
     print(doc.summary())
     if ns.json_path:
         write_result(ns.json_path, doc)
-        print(f"  wrote {ns.json_path}")
+        if ns.json_path != "-":  # (the document itself is on stdout)
+            print(f"  wrote {ns.json_path}")
     if ns.series_path:
         ts = sim.replicas[0].time_series
         from hybridshear.io.atomic import atomic_path

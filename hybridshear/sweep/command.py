@@ -99,6 +99,8 @@ def cmd_sweep(ns) -> int:
     method, store, scenes, opts = scenes_from_args(ns)
     if ns.dry_run:
         from hybridshear.planner.model import scene_cpu_estimate
+        if Path(store).exists() and not Path(store).is_dir():  # (only read: may be read-only)
+            raise _input_error(f"store {store}: is a file; allowed a folder")
         st = Store(store)
         total, unknown, todo = 0.0, 0, 0
         for sc in scenes:
