@@ -286,3 +286,13 @@ def test_hcs_from_the_command_line(tmp_path, capsys):
     assert o["kind"] == "hcs" and doc["status"] == "ok"
     assert math.isfinite(o["cumulant"]) and e["cumulant"] > 0
     assert "cumulant" in capsys.readouterr().out
+
+
+def test_demo_out_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):
+    # it was "hybridshear demo: error: FILE: File exists", exit 1
+    from hybridshear.cli import main
+    f = tmp_path / "existing.txt"
+    f.write_text("x")
+    assert main(["demo", "--out", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0] and "allowed a folder" in err[0]

@@ -12,6 +12,8 @@ from hybridshear.cli import main
     (["--strain=0"], "--strain"), (["--edmd-strain=-1"], "--edmd-strain"),
     (["--repeats=0"], "--repeats"), (["--equilibrate-strain=0"], "--equilibrate-strain"),
     (["--warm=-1"], "--warm"), (["--n-particles=400"], "n_particles"),
+    (["--warm=nan"], "--warm"), (["--strain=inf"], "--strain"),  # tracebacks before
+    (["--json=/"], "--json"),                                   # after the bench before
 ])
 def test_bad_input_is_one_line(argv, name, capsys):
     rc = main(["bench", "lammps", *argv])

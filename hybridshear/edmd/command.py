@@ -210,6 +210,8 @@ def _edmd(ns: argparse.Namespace) -> int:
 def _demo(ns: argparse.Namespace) -> int:
     from hybridshear.edmd.simulation import Simulation
     out = Path(ns.out)
+    from hybridshear.io.paths import check_paths
+    check_paths(dirs={"--out": out})  # (a file there was 'File exists', exit 1)
     out.mkdir(parents=True, exist_ok=True)
     scene = Scene(**DEMO_SCENE)
     print(f"hybridshear demo: event-driven MD, phi={scene.phi}, e_n={scene.e_n}, smooth, "

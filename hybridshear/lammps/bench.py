@@ -84,13 +84,13 @@ def main(ns) -> int:
     from hybridshear.scene import Scene
     if ns.repeats < 1:
         raise InputError(f"--repeats={ns.repeats} is invalid: allowed an integer >= 1")
-    for flag, val in (("--strain", ns.strain), ("--edmd-strain", ns.edmd_strain)):
-        if not val > 0:
-            raise InputError(f"{flag}={val!r} is invalid: allowed a number > 0")
-    if not ns.eq_strain > 0:
-        raise InputError(f"--equilibrate-strain={ns.eq_strain!r} is invalid: allowed a number > 0")
-    if ns.warm < 0:
-        raise InputError(f"--warm={ns.warm!r} is invalid: allowed a number >= 0")
+    from hybridshear.bench import check_bench_paths, number
+    # (nan and inf passed the comparisons and ended in a ValueError traceback)
+    for flag, val in (("--strain", ns.strain), ("--edmd-strain", ns.edmd_strain),
+                      ("--equilibrate-strain", ns.eq_strain)):
+        number(flag, val)
+    number("--warm", ns.warm, zero_ok=True)
+    check_bench_paths(ns.json_path, {})
     # the scene checks (N = 4k³, φ, e_n ranges) raise their own one-line errors
     edmd_scene = Scene(phi=ns.phi, e_n=ns.e_n, e_t=-1.0, shear_rate=1.0, n_particles=ns.n, seed=1)
     print(f"LAMMPS k = {ns.stiffness:g} vs EDMD: sheared phi = {ns.phi}, e_n = {ns.e_n}, smooth, "
