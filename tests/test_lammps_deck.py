@@ -150,3 +150,20 @@ def test_write_deck_onto_a_file_names_the_flag(tmp_path, capsys):
     assert main(["lammps", "--n-particles", "32", "--write-deck", str(f)]) == 2
     err = capsys.readouterr().err
     assert f"--write-deck {f}: is a file" in err and "--write_deck" not in err
+
+
+def test_a_deck_that_has_run_keeps_its_deck(tmp_path, capsys):
+    """Another scene's deck written into a folder that holds a run's outputs replaced deck.json,
+    and --import then built the new scene's document from the old run.  Refused now; the same
+    deck again (a rewrite) is still allowed."""
+    d = tmp_path / "d"
+    assert main(["lammps", "--write-deck", str(d), *FLAGS]) == 0
+    (d / "usf.log").write_text("LAMMPS (22 Jul 2025)\n")
+    before = (d / "deck.json").read_text()
+    assert main(["lammps", "--write-deck", str(d), *FLAGS]) == 0
+    capsys.readouterr()
+    other = [x if x != "1e4" else "1e5" for x in FLAGS]
+    assert main(["lammps", "--write-deck", str(d), *other]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds the outputs of another run (usf.log)" in err[0]
+    assert (d / "deck.json").read_text() == before

@@ -122,9 +122,31 @@ def _cmd_import(ns) -> int:
     return _report(ns, doc)
 
 
+def _refuse_deck_over_a_run(run, directory: str) -> None:
+    """A folder that holds the outputs of a run (``usf.log`` …) keeps its deck: another deck
+    written there replaced deck.json, and ``--import`` then read the old run as the new scene."""
+    import json
+
+    from hybridshear.lammps.deck import DECK_FILE, PREFIX, deck_variables
+    d = Path(directory)
+    ran = [f"{PREFIX}.{k}" for k in ("log", "ave", "samples", "histo")
+           if (d / f"{PREFIX}.{k}").exists()]
+    if not ran:
+        return
+    try:
+        old = json.loads((d / DECK_FILE).read_text()).get("variables")
+    except (OSError, ValueError, AttributeError):
+        old = None
+    if old != deck_variables(run):
+        raise _input_error(f"--write-deck {directory}: holds the outputs of another run "
+                           f"({', '.join(ran)}); allowed a new or empty folder (or --import "
+                           f"{directory} to read that run)")
+
+
 def _cmd_write_deck(ns, run) -> int:
     from hybridshear.lammps.deck import DeckError, write_deck
     _check_outputs(ns, (), ("write_deck",))
+    _refuse_deck_over_a_run(run, ns.write_deck)
     try:
         spec = write_deck(run, ns.write_deck)
     except DeckError as exc:
