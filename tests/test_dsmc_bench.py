@@ -40,6 +40,7 @@ def files(tmp_path, monkeypatch):
     (["--against=plain.json", "--profile"], "--profile"),  # silently ignored before
     (["--against=plain.json", "--kernels-from=other_tool.py"], "--kernels-from"),
     (["--kernels-from=other_tool.py"], "--kernels-from"),  # AttributeError traceback before
+    (["--kernels-from=other_tool.py", "--profile"], "--profile"),  # --profile ignored before
     (["--json=."], "--json"),                              # after the whole bench before
 ])
 def test_bad_flags_are_one_line_before_any_timing(files, flags, words, monkeypatch, capsys):

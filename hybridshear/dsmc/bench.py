@@ -329,6 +329,8 @@ def main(ns) -> int:
                          f"integers >= 1")
     from hybridshear.bench import check_bench_paths, number, read_rows
     number("--particle-steps", ns.work)
+    if ns.kernels_from and ns.profile:  # (--profile was silently ignored)
+        raise InputError("--kernels-from is invalid with --profile: allowed one of them")
     if ns.against and (ns.kernels_from or ns.profile):
         mode = "--kernels-from" if ns.kernels_from else "--profile"
         raise InputError(f"--against is invalid with {mode}: allowed only with the plain bench "
