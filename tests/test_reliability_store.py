@@ -235,3 +235,10 @@ def test_dry_run_on_a_store_that_is_a_file_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "is a file; allowed a folder" in err[0], err
     assert f.read_text() == "x\n"
+
+
+def test_a_sweep_spec_that_is_a_folder_is_one_line(tmp_path, capsys):
+    # it was "hybridshear sweep: error: DIR: Is a directory", exit 1
+    rc = main(["sweep", str(tmp_path), "--dry-run"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "is a directory; allowed a file" in err[0], err

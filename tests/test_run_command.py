@@ -133,6 +133,18 @@ def test_dry_run_runs_nothing(tmp_path, capsys):
     assert rc == 0 and out.startswith("edmd ") and not js.exists()
 
 
+def test_json_on_the_model_file_is_refused(tmp_path, capsys):
+    """``run --model M --json M``: the result document replaced the model (exit 0)."""
+    from hybridshear.planner.model import load_model
+    m = tmp_path / "model.json"
+    m.write_text(json.dumps(load_model(None)))
+    before = m.read_bytes()
+    rc, out, err = call(["run", "--method=theory", "--phi=0.3", "--e-n=0.9", "--observable=p",
+                         "--tolerance=0.05", f"--model={m}", f"--json={m}"], capsys)
+    assert rc == 2 and len(err) == 1 and "--model" in err[0]
+    assert m.read_bytes() == before
+
+
 @pytest.mark.parametrize("argv,names", [
     (["--method=nope"], ["method"]), (["--phi=nan"], ["phi"]), (["--phi=0.7"], ["phi"]),
     (["--phi=-0.1"], ["phi"]), (["--e-n=0"], ["e_n"]), (["--e-t=2"], ["e_t"]),

@@ -244,9 +244,11 @@ def measured(doc: dict[str, Any], observable: str) -> dict[str, Any]:
     return out
 
 
-def _check_output(path: str | None) -> None:
+def _check_output(path: str | None, model: str | None = None) -> None:
+    """``--json`` writable and not the ``--model`` file (the result document replaced it)."""
     from hybridshear.io.paths import check_paths
-    check_paths({"--json": path}, text=("--json",), stdout=("--json",))
+    check_paths({"--json": path}, text=("--json",), stdout=("--json",),
+                inputs={"--model": model})
 
 
 def _fmt_settings(st: dict[str, Any]) -> str:
@@ -265,7 +267,7 @@ def main(ns: argparse.Namespace) -> int:
                            "trajectory, which a run does not analyse; allowed eta, T, p or nu (for "
                            "D: hybridshear plan --observable D gives the settings, then hybridshear "
                            "edmd … --h5md FILE and hybridshear analyze FILE)")
-    _check_output(ns.json)
+    _check_output(ns.json, ns.model)
     try:
         model = load_model(ns.model)
     except (ValueError, UnicodeDecodeError):

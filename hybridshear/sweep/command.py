@@ -65,6 +65,9 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
 
 def scenes_from_args(ns) -> tuple[str, str, list, dict]:
     """(method, store, scenes, options) from a namespace of :func:`add_sweep_arguments`."""
+    if ns.spec:  # (a folder was "SPEC: Is a directory", exit 1)
+        from hybridshear.io.paths import check_paths
+        check_paths(inputs={"SPEC": ns.spec})
     spec = read_spec(ns.spec) if ns.spec else {"method": "edmd", "store": None, "fixed": {},
                                                  "axes": {}, "options": {}}
     method = ns.method or spec["method"]
