@@ -167,3 +167,13 @@ def test_a_deck_that_has_run_keeps_its_deck(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds the outputs of another run (usf.log)" in err[0]
     assert (d / "deck.json").read_text() == before
+
+
+@pytest.mark.parametrize("e_t", ["-1", "1"])
+def test_sheared_elastic_contacts_are_refused_as_by_edmd(tmp_path, capsys, e_t):
+    """``lammps --e-n 1`` under shear ran (and wrote decks) whose T grows without bound; the
+    document was a warning of failed checks.  ``edmd`` refuses the scene; so does ``lammps``."""
+    flags = [x if x != "0.9" else "1" for x in FLAGS] + ["--e-t", e_t]
+    assert main(["lammps", "--write-deck", str(tmp_path / "d"), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no steady state" in err[0] and not (tmp_path / "d").exists()

@@ -176,6 +176,13 @@ def cmd_lammps(ns) -> int:
                                "then import it")
         return _cmd_import(ns)
     scene = LammpsScene.from_args(ns)
+    # elastic contacts (e_n = 1, smooth or e_t = 1) conserve energy: refused as by ``edmd``
+    if scene.shear_rate > 0 and scene.e_n == 1.0 and scene.e_t in (-1.0, 1.0):
+        kind = "smooth" if scene.e_t == -1.0 else "perfectly rough (e_t = 1)"
+        raise _input_error(f"e_n={scene.e_n!r} is invalid with shear_rate={scene.shear_rate!r} "
+                           f"for {kind} spheres: elastic collisions under shear have no steady "
+                           "state (the shear work heats the system without bound); allowed "
+                           "e_n < 1, a rough -1 < e_t < 1, or shear_rate=0 (equilibrium)")
     ranks = _ranks(ns)
     if not ns.dump_strain > 0 or ns.dump_strain == float("inf"):
         raise _input_error(f"--dump-strain={ns.dump_strain!r} is invalid: allowed a number > 0")
