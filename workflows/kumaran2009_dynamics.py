@@ -86,8 +86,21 @@ PAPER_PHI_MAX = {(0.95, -1.0): 0.62, (0.80, -1.0): 0.60, (0.60, -1.0): 0.56,
 #: orders with the present one (Q6 0.329, already at the end of equilibration): the small box is
 #: bistable, the trajectory decides, so the seed is the one that ordered first
 FIG05_SMALL = (256, 2)
+#: hard spheres freeze at φ = 0.494 and melt at 0.545 (Hoover & Ree 1968): the elastic VACF points
+#: above freezing start from a melt (hybridshear.workflow.dynamics.melt_start), since the FCC
+#: start stays crystalline there; the FCC runs are kept beside them (tag fig13_fcc)
+PHI_FREEZING = 0.494
+#: seeds of the melted starts per φ: the N = 500 fluid at φ = 0.55 crystallises within ~30–90
+#: time units of the melt, so several replicas each give the VACF windows before they order
+MELT_SEEDS = {0.50: (None,), 0.55: (None, 2, 3, 4)}
 #: the order of the φ passes of the sweeps
 PHI_PRIORITY = [0.52, 0.44, 0.56, 0.48, 0.40, 0.60, 0.54, 0.50, 0.58, 0.62, 0.45]
+
+
+#: the melted start: the FCC lattice sheared as a smooth e_n = 0.9 fluid for 20 strain units
+#: (random at N = 500 up to φ ≈ 0.6), then ``relax`` collisions per particle at the point's own
+#: e_n and γ̇ before the production; a VACF window counts while its Q6 stays below ``q6_max``
+MELT = dict(e_n=0.9, strain=20.0, relax=400.0, q6_max=0.1)
 
 
 def protocol(quick: bool) -> dict[str, Any]:
@@ -97,13 +110,13 @@ def protocol(quick: bool) -> dict[str, Any]:
                     d_frames=800, isf_frames=1200, vacf_windows=3,
                     vacf_lag={"sheared": 1.0, "eq": 5.0}, vacf_window_max=1000, n_blocks=10,
                     phi=[0.45, 0.52, 0.56], elastic_phi=[0.20, 0.45],
-                    vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1)
+                    vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1, melt=MELT)
     return dict(name="paper", equilibrate=2e4, produce=2e4, min_span=20.0,
                 d_frames=1000, isf_frames=2000, vacf_windows=4,
                 vacf_lag={"sheared": 1.5, "eq": 10.0}, vacf_window_max=2500, n_blocks=20,
                 phi=[0.40, 0.44, 0.48, 0.50, 0.52, 0.54, 0.56, 0.58, 0.60, 0.62],
                 elastic_phi=[0.20, 0.40, 0.45, 0.48],
-                vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1)
+                vacf_phi_elastic=[0.20, 0.45, 0.50, 0.55], seed=1, melt=MELT)
 
 
 
@@ -122,20 +135,29 @@ def points_of(pr: dict[str, Any]) -> list[Point]:
     fi, fd, ff = pr["isf_frames"], pr["d_frames"], 0
     # fig 5: smooth e_n = 0.9, φ = 0.58, N = 256 and 500
     for n, seed in (FIG05_SMALL, (500, None)):
-        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",), seed=seed))
-    # the N = 256 box of the protocol's seed (random), listed beside the one that orders
-    add(Point(0.58, 0.9, -1.0, n=256, frames=fi, figs=("fig05_seed1",)))
+        add(Point(0.58, 0.9, -1.0, n=n, frames=fi, figs=("fig05",), seed=seed,
+                  ordered=n == FIG05_SMALL[0]))
+    # the N = 256 box of the protocol's seed, listed beside the one that orders (it orders too)
+    add(Point(0.58, 0.9, -1.0, n=256, frames=fi, figs=("fig05_seed1",), ordered=True))
     # figs 10–12: rough e_n = 0.9 sheared, elastic rough at equilibrium
     add(Point(0.57, 0.9, 1.0, frames=fi, figs=("fig10", "fig11", "fig12")))
     for phi in (0.55, 0.50):
         add(Point(phi, 0.9, 1.0, frames=fi, figs=("fig11",)))
-    for phi in (0.45, 0.50):
-        add(Point(phi, 1.0, 1.0, shear_rate=0.0, frames=fi, figs=("fig10",)))
+    for phi in (0.45, 0.50):  # seed 001: φ = 0.50 "has become ordered (crystallized)"
+        add(Point(phi, 1.0, 1.0, shear_rate=0.0, frames=fi, figs=("fig10",),
+                  ordered=phi > PHI_FREEZING))
     # fig 14: VACF of the sheared rough fluid; fig 13: elastic smooth at equilibrium
     for phi in (0.45, 0.50, 0.55):
         add(Point(phi, 0.9, 1.0, kind="fine", frames=ff, figs=("fig14",)))
     for phi in pr["vacf_phi_elastic"]:
-        add(Point(phi, 1.0, -1.0, shear_rate=0.0, kind="fine", frames=ff, figs=("fig13",)))
+        if phi < PHI_FREEZING:
+            add(Point(phi, 1.0, -1.0, shear_rate=0.0, kind="fine", frames=ff, figs=("fig13",)))
+            continue
+        for seed in MELT_SEEDS.get(round(phi, 3), (None,)):
+            add(Point(phi, 1.0, -1.0, shear_rate=0.0, kind="fine", frames=ff, figs=("fig13",),
+                      seed=seed, start="melt"))
+        add(Point(phi, 1.0, -1.0, shear_rate=0.0, kind="fine", frames=ff, figs=("fig13_fcc",),
+                  ordered=True))
     # figs 6–8: the φ sweeps; fig 8's e_n = 1 points are elastic smooth spheres at equilibrium
     for phi in pr["elastic_phi"]:
         add(Point(phi, 1.0, -1.0, shear_rate=0.0, frames=fd, figs=("fig08", "enskog")))
@@ -186,8 +208,8 @@ def main(argv=None) -> int:
         tags = {s.strip() for s in ns.only.split(",") if s.strip()}
         pts = [p for p in pts if tags & set(p.figs)]
         if not pts:
-            print(f"--only={ns.only!r} selects no points (tags: fig05, fig06, fig07, fig08, fig10, "
-                  "fig11, fig12, fig13, fig14, enskog)", file=sys.stderr)
+            print(f"--only={ns.only!r} selects no points (tags: fig05, fig05_seed1, fig06, fig07, "
+                  "fig08, fig10, fig11, fig12, fig13, fig13_fcc, fig14, enskog)", file=sys.stderr)
             return 2
     t0, c0 = time.time(), cpu_seconds()
     if ns.only and not ns.no_run:

@@ -73,13 +73,22 @@ class Point:
     figs: tuple[str, ...] = ()
     #: the seed of the run (None: the protocol's)
     seed: int | None = None
+    #: the start: "fcc" (the lattice) or "melt" (the lattice sheared into an inelastic melt first,
+    #: then relaxed at the point's own e_n, γ̇: a fluid start where the lattice stays crystalline;
+    #: :func:`melt_start`)
+    start: str = "fcc"
+    #: ordering is the physics the paper shows here (seed 001: Fig. 5's N = 256 box, Fig. 10's
+    #: elastic φ = 0.50), so a point whose only failed checks are the ordering ones is valid
+    #: (:func:`is_valid`); not part of the point's identity
+    ordered: bool = False
 
     @property
     def name(self) -> str:
         g = "g1" if self.shear_rate > 0 else "eq"
         s = "" if self.seed is None else f"_s{self.seed}"
+        m = "" if self.start == "fcc" else f"_{self.start}"
         return (f"{self.kind}_phi{self.phi:.3f}_en{self.e_n:.2f}_et{self.e_t:+.2f}_N{self.n}_{g}{s}"
-                .replace("+", "p").replace("-", "m"))
+                f"{m}".replace("+", "p").replace("-", "m"))
 
     @property
     def family(self) -> str:
@@ -100,6 +109,8 @@ def point_scene(p: Point, pr: dict[str, Any]) -> dict[str, Any]:
     d = _scene(p, pr, equilibrate=pr["equilibrate"], produce=pr["produce"],
                n_blocks=pr["n_blocks"]).to_dict()
     d.update(workflow="kumaran2009_dynamics", kind=p.kind)
+    if p.start != "fcc":  # written only when not the default, so the FCC points keep their keys
+        d.update(start=p.start, melt=dict(pr["melt"]))
     if p.kind == "D":
         d.update(frames=p.frames, min_span=pr["min_span"])
     else:
@@ -155,14 +166,82 @@ def run_point(p: Point, pr: dict[str, Any], store: Store, traj: Path,
     return doc
 
 
-def _two_stages(p: Point, pr: dict[str, Any], h5: Path, progress: bool) -> dict:
-    """Equilibrate, then write the production trajectory ``h5``; the production's document."""
+def configuration_Q6(positions: np.ndarray, box: np.ndarray, shift: float,
+                     cutoff: float = 1.4) -> float:
+    """Steinhardt Q6 of one configuration over its neighbour bonds (centres closer than
+    ``cutoff``; 1.4 d is about the first minimum of g(r) of the dense fluid): 0.5745 for a
+    perfect FCC lattice, a few 10⁻² for a fluid of 500 spheres."""
+    from hybridshear.analysis.order import bond_order, neighbour_bonds
+    return float(bond_order(neighbour_bonds(positions, box, shift, cutoff))[0])
+
+
+def melt_start(p: Point, pr: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                       dict[str, Any]]:
+    """A fluid start for ``p``: the FCC lattice sheared (γ̇ = 1) as an inelastic fluid of
+    e_n = ``pr["melt"]["e_n"]`` for ``pr["melt"]["strain"]`` strain units, which melts it (the
+    sheared e_n = 0.9 fluid stays random up to φ ≈ 0.6 at N = 500).
+
+    The melt stops at a whole strain, where the Lees–Edwards offset is a whole box length, so
+    the configuration is also one of the ordinary periodic box.  The velocities are the peculiar
+    ones (v − γ̇ y x̂), with zero total momentum, scaled to the point's temperature unit (T = 1
+    at γ̇ = 0, (γ̇d)² sheared).  Returns positions, velocities, angular velocities and a record
+    (strain, collisions per particle, Q6 of the melt, CPU s).
+    """
+    from hybridshear.edmd import operations as ops
+    from hybridshear.edmd.simulation import Simulation
+    from hybridshear.edmd.triggers import Periodic
+    mp = pr["melt"]
     c0 = cpu_seconds()
-    eq_len = pr["equilibrate"]
-    tail = max(2.0, 0.05 * eq_len)  # the last 5 %: collision rate and T for the frame spacing
+    seed = pr["seed"] if p.seed is None else p.seed
+    sim = Simulation(Scene(phi=p.phi, e_n=mp["e_n"], e_t=p.e_t, n_particles=p.n, shear_rate=1.0,
+                           seed=seed, equilibrate=0.0, produce=1e6, n_blocks=2))
+    strain = float(round(mp["strain"]))
+    if strain < 1:
+        raise ValueError(f"melt strain={mp['strain']!r} is invalid: allowed a whole number >= 1")
+    sim.execute([ops.Stop(Periodic(strain=strain, index=1), reason="melted")])
+    snap = sim.snapshot()
+    L = float(sim.box[0])
+    off = float(snap["le_offset"]) % L
+    if min(off, L - off) > 1e-9 * L:
+        raise RuntimeError(f"melt of {p.name}: Lees–Edwards offset {off:.3g} at strain {strain:g} "
+                           "is not a whole box length")
+    c = np.array(snap["velocity"], dtype=np.float64)
+    c[:, 0] -= snap["position"][:, 1]
+    c -= c.mean(axis=0)
+    c *= math.sqrt(3.0 * p.n / np.sum(c * c)) * (p.shear_rate or 1.0)
+    v = c.copy()
+    v[:, 0] += p.shear_rate * snap["position"][:, 1]
+    w = np.array(snap["omega"], dtype=np.float64)
+    if p.e_t != -1.0:
+        w -= w.mean(axis=0)
+    rec = {"e_n": mp["e_n"], "strain": strain, "q6_max": mp.get("q6_max", Q6_FLUID),
+           "collisions_per_particle": 2.0 * sim.collisions / p.n,
+           "Q6_melt": configuration_Q6(snap["position"], sim.box, 0.0),
+           "relax": mp["relax"], "cpu_s": cpu_seconds() - c0}
+    return np.array(snap["position"]), v, w, rec
+
+
+def _two_stages(p: Point, pr: dict[str, Any], h5: Path, progress: bool) -> dict:
+    """Equilibrate, then write the production trajectory ``h5``; the production's document.
+
+    A point with ``start="melt"`` starts from :func:`melt_start` and equilibrates for
+    ``pr["melt"]["relax"]`` collisions per particle instead of ``pr["equilibrate"]`` (a
+    metastable fluid would crystallise in the protocol's long equilibration)."""
+    c0 = cpu_seconds()
     from hybridshear.edmd.operations import FrameCap
     from hybridshear.edmd.simulation import Simulation
-    sim = Simulation(_scene(p, pr, equilibrate=eq_len - tail, produce=tail, n_blocks=2))
+    start: dict[str, Any] = {}
+    melt = None
+    if p.start == "melt":
+        pos, vel, omg, melt = melt_start(p, pr)
+        start = dict(positions=pos, velocities=vel, omega=omg)
+        eq_len = float(pr["melt"]["relax"])
+    elif p.start == "fcc":
+        eq_len = pr["equilibrate"]
+    else:
+        raise ValueError(f"start={p.start!r} is invalid: allowed 'fcc' or 'melt'")
+    tail = max(2.0, 0.05 * eq_len)  # the last 5 %: collision rate and T for the frame spacing
+    sim = Simulation(_scene(p, pr, equilibrate=eq_len - tail, produce=tail, n_blocks=2), **start)
     eq = sim.run(progress=progress)
     if eq["status"] == "failed":  # the melt's own checks may warn (it is not a steady state yet)
         eq["diagnostics"]["stage"] = "equilibration"
@@ -197,7 +276,10 @@ def _two_stages(p: Point, pr: dict[str, Any], h5: Path, progress: bool) -> dict:
     doc["diagnostics"]["equilibration"] = {
         "collisions_per_particle": eq_len, "collision_rate_end": rate,
         "T_end": eq["observables"]["T"], "Q6_end": eq["observables"].get("Q6"),
-        "overlaps": eq["diagnostics"]["overlaps"], "cpu_s": eq["cost"]["cpu_s"]}
+        "overlaps": eq["diagnostics"]["overlaps"], "cpu_s": eq["cost"]["cpu_s"],
+        "start": p.start}
+    if melt is not None:
+        doc["diagnostics"]["melt"] = melt
     doc["diagnostics"]["frame_dt"] = frame_dt
     doc["diagnostics"]["vacf_windows"] = pr["vacf_windows"]
     doc["diagnostics"]["protocol"] = pr["name"]
@@ -261,8 +343,10 @@ def analyse_point(p: Point, pr: dict[str, Any], store: Store,
     if doc is None:
         return None
     if doc["status"] == "failed":
+        stage = doc.get("diagnostics", {}).get("stage")
         return {"point": asdict(p), "name": p.name, "status": "failed",
-                "reason": doc.get("reason")}
+                "reason": doc.get("reason") or (f"failed in the {stage} stage, no reason recorded"
+                                                if stage else "failed, no reason recorded")}
     a = doc["diagnostics"].get("analysis")
     v = None if a is None else a.get("version")
     h5 = traj / f"{p.name}.h5"
@@ -271,7 +355,52 @@ def analyse_point(p: Point, pr: dict[str, Any], store: Store,
         store.write(key, doc)
     if a is None:
         return None
-    return {**a, "point": asdict(p), "name": p.name}  # the figures it feeds are today's
+    a = {**a, "point": asdict(p), "name": p.name}  # the figures it feeds are today's
+    a["reason"] = point_reason(a, doc)
+    return a
+
+
+def _check_values(doc: dict | None) -> dict[str, Any]:
+    return {c["name"]: c.get("value") for c in (doc or {}).get("checks", [])}
+
+
+def point_reason(a: dict, doc: dict | None = None) -> str | None:
+    """Why an analysed point is not plainly ok (None if it is): its own reason (a failed run, a
+    melt that crystallised), else the checks that failed, with their values from the result
+    document ``doc`` (a document's stored ``reason`` may predate a re-judging of its checks, so
+    the checks' present verdicts are named).  Never None for a point that is not ok."""
+    st = a.get("status")
+    if st == "ok" and not a.get("failed_checks"):
+        return None
+    if a.get("reason") and st == "failed":
+        return a["reason"]
+    failed = a.get("failed_checks") or []
+    if failed:
+        vals = _check_values(doc)
+        parts = [f"{c} = {vals[c]:.3g}" if isinstance(vals.get(c), (int, float)) else c
+                 for c in failed]
+        why = "failed checks: " + ", ".join(parts)
+        if a.get("vacf_windows_used") is not None and a.get("melt"):
+            why += (f"; fluid in the first {a['vacf_windows_used']} of "
+                    f"{len(a.get('order_windows', []))} VACF windows, which alone are analysed")
+        return why
+    return a.get("reason") or f"status {st!r}, no reason recorded"
+
+
+def is_valid(a: dict) -> bool:
+    """Whether an analysed point counts: ok; or only its ordering checks failed and ordering is
+    what the paper shows there (``Point.ordered``), or it is a melted start whose analysed VACF
+    windows (those before it ordered, at least two) are all fluid."""
+    if a.get("status") == "ok":
+        return True
+    if a.get("status") != "warning":
+        return False
+    failed = a.get("failed_checks") or []
+    if not failed or not all(c.startswith("ordering") for c in failed):
+        return False
+    pt = a.get("point", {})
+    return bool(pt.get("ordered")) or (pt.get("start") == "melt"
+                                       and (a.get("vacf_windows_used") or 0) >= 2)
 
 
 def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
@@ -333,7 +462,25 @@ def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
         size = nfr // nwin
         psi, gk = {"xx": [], "yy": [], "zz": []}, {"xx": [], "yy": [], "zz": []}
         tv = None
-        for w in range(nwin):
+        melt = doc["diagnostics"].get("melt")
+        q6max = float((melt or {}).get("q6_max", Q6_FLUID))
+        if melt is not None:  # a fluid start: its windows until the first that orders
+            a["melt"] = melt
+            a["order_windows"] = _window_order(h5, nwin, size, q6max)
+            use = [w["fluid"] for w in a["order_windows"]]
+            use = use.index(False) if False in use else nwin
+        else:
+            use = nwin
+        a["vacf_windows_used"] = use
+        if use < 2:
+            t_ord = a["order_windows"][use]["t0"]
+            a["status"] = "failed"
+            a["reason"] = (f"crystallised: Q6 above {q6max:g} in VACF window {use + 1} of "
+                           f"{nwin} (from t = {t_ord:.3g} of the production), fewer than 2 fluid "
+                           "windows")
+            a["cpu_s_analysis"] = cpu_seconds() - c0
+            return a
+        for w in range(use):
             rv = _analyses(h5, ("vacf",), start=w * size, stop=(w + 1) * size)
             v = rv["vacf"]
             tv = v["time"]
@@ -348,6 +495,8 @@ def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
             a["vacf"][k + "_err"] = (arr.std(axis=0, ddof=1) / math.sqrt(len(arr)))[idx].tolist()
         arr = np.mean([np.array(psi[k]) for k in psi], axis=0)  # the isotropic average per window
         a["vacf"]["iso"] = arr.mean(axis=0)[idx].tolist()
+        if melt is not None:  # the windows, so that replicas of one state can be pooled
+            a["vacf"]["iso_windows"] = [row[idx].tolist() for row in arr]
         a["vacf"]["iso_err"] = (arr.std(axis=0, ddof=1) / math.sqrt(len(arr)))[idx].tolist()
         a["green_kubo"] = {k: float(np.mean(v)) for k, v in gk.items()}
         a["green_kubo_err"] = {k: float(np.std(v, ddof=1) / math.sqrt(len(v)))
@@ -355,6 +504,33 @@ def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
         a["frame_dt"] = float(doc["diagnostics"]["frame_dt"])
     a["cpu_s_analysis"] = cpu_seconds() - c0
     return a
+
+
+#: a VACF window of a melted start is fluid while every sampled frame has a neighbour-bond Q6
+#: below this (fluid of N = 500: 0.03–0.08; FCC crystal 0.35–0.57)
+Q6_FLUID = 0.1
+#: frames per window whose Q6 is computed
+Q6_FRAMES = 8
+
+
+def _window_order(h5: Path, nwin: int, size: int, q6_max: float = Q6_FLUID) -> list[dict]:
+    """Neighbour-bond Q6 (:func:`configuration_Q6`) of ``Q6_FRAMES`` frames of each of the
+    ``nwin`` windows of ``size`` frames: [{t0, t1, Q6 (per frame), Q6_max, fluid}]."""
+    u, meta = open_trajectory(h5)
+    try:
+        out = []
+        for w in range(nwin):
+            ks = np.linspace(w * size, (w + 1) * size - 1, Q6_FRAMES).astype(int)
+            q = []
+            for k in ks:
+                fr = meta.frame(u.trajectory[int(k)])
+                q.append(configuration_Q6(fr.positions, fr.box, fr.shift))
+            out.append({"t0": float(meta.times[ks[0]]), "t1": float(meta.times[ks[-1]]),
+                        "time": [float(meta.times[k]) for k in ks], "Q6": q,
+                        "Q6_max": float(max(q)), "fluid": bool(max(q) < q6_max)})
+        return out
+    finally:
+        meta.close()
 
 
 def check_isf_vs_msd(a: dict, n_sigma: float = 3.0) -> list[dict]:
@@ -439,21 +615,46 @@ def lookup(A: dict[str, dict], phi: float, e_n: float, e_t: float, n: int = 500,
            fig: str | None = None) -> dict | None:
     """The ok analysis of a state point in ``A``, or None; with ``need``, only one that holds
     that curve (a migrated point has none); of several seeds, the one feeding ``fig`` (else the
-    protocol's seed).  Fig. 5's small box is shown ordered: there a ``warning`` point whose only
-    failed checks are the ordering ones counts too."""
-    def usable(a: dict) -> bool:
-        if a.get("status") == "ok":
-            return True
-        return (fig == "fig05" and a.get("status") == "warning" and bool(a["failed_checks"])
-                and all(c.startswith("ordering") for c in a["failed_checks"]))
+    protocol's seed), else an ok one.  A point that ordered where the paper shows ordering
+    (Fig. 5's small box, Fig. 10's φ = 0.50) counts (:func:`is_valid`)."""
+    hits = lookup_all(A, phi, e_n, e_t, n, shear, kind, need=need, fig=fig)
+    return hits[0] if hits else None
 
-    hits = [a for a in A.values() if usable(a) and (need is None or need in a)
+
+def lookup_all(A: dict[str, dict], phi: float, e_n: float, e_t: float, n: int = 500,
+               shear: float = 1.0, kind: str = "D", *, need: str | None = None,
+               fig: str | None = None) -> list[dict]:
+    """Every valid analysis of a state point in ``A`` (:func:`lookup`'s order: those feeding
+    ``fig`` first, then the ok ones, then the protocol's seed)."""
+    hits = [a for a in A.values() if is_valid(a) and (need is None or need in a)
             and a["point"]["kind"] == kind and a["point"]["n"] == n
             and abs(a["point"]["phi"] - phi) < 1e-9 and a["point"]["e_n"] == e_n
             and a["point"]["e_t"] == e_t and a["point"]["shear_rate"] == shear]
-    hits.sort(key=lambda a: (fig not in a["point"]["figs"],
+    hits.sort(key=lambda a: (fig not in a["point"]["figs"], a.get("status") != "ok",
                              a["point"].get("seed") is not None))
-    return hits[0] if hits else None
+    return hits
+
+
+def pooled_vacf(hits: list[dict]) -> dict[str, Any] | None:
+    """The isotropic VACF of the replicas of one state (melted starts, :func:`melt_start`):
+    every fluid window of every replica is one sample, on the first replica's time grid in
+    t√T/d (the replicas' frame spacings differ slightly).  Returns {t (in d/√T), iso, iso_err,
+    windows, replicas} or None when no replica holds its windows."""
+    reps = [a for a in hits if "iso_windows" in a.get("vacf", {})]
+    if not reps:
+        return None
+    t0 = np.array(reps[0]["vacf"]["time"]) * math.sqrt(reps[0]["T"])
+    rows = []
+    for a in reps:
+        t = np.array(a["vacf"]["time"]) * math.sqrt(a["T"])
+        for w in a["vacf"]["iso_windows"]:
+            rows.append(np.interp(t0, t, np.array(w), right=np.nan))
+    arr = np.array(rows)
+    good = np.all(np.isfinite(arr), axis=0)
+    arr, t0 = arr[:, good], t0[good]
+    return {"t": t0, "iso": arr.mean(axis=0),
+            "iso_err": arr.std(axis=0, ddof=1) / math.sqrt(len(arr)), "windows": len(arr),
+            "replicas": len(reps)}
 
 
 def family(A: dict[str, dict], e_n: float, e_t: float, shear: float = 1.0) -> list[dict]:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridshear.workflow.dynamics import D_FAMILIES, family as _family, lookup
+from hybridshear.workflow.dynamics import D_FAMILIES, lookup, lookup_all, pooled_vacf
+from hybridshear.workflow.dynamics import family as _family
 
 _EN_MARK = {0.95: "D", 0.8: "^", 0.6: "o", 1.0: "x", 0.9: "v"}
 
@@ -167,22 +168,42 @@ def _fig12_fs_gradient_vorticity(get, A, ax) -> None:
     _legend(ax, fontsize=7)
 
 
+def fig13_curve(A: dict[str, dict], phi: float, fig: str = "fig13") -> dict | None:
+    """The |ψ| curve of Fig. 13 at ``phi``: the replicas of a melted start pooled
+    (:func:`~hybridshear.workflow.dynamics.pooled_vacf`), else the one point feeding ``fig``;
+    {t (in d/√T), iso, iso_err, label}."""
+    hits = [a for a in lookup_all(A, phi, 1.0, -1.0, 500, 0.0, "fine", need="vacf", fig=fig)
+            if fig in a["point"]["figs"]]
+    if not hits:
+        return None
+    pool = pooled_vacf(hits)
+    if pool is not None:
+        return {**pool, "label": f"melt, {pool['windows']} windows of {pool['replicas']} runs"}
+    a = hits[0]
+    return {"t": np.array(a["vacf"]["time"]) * math.sqrt(a["T"]),
+            "iso": np.array(a["vacf"]["iso"]), "iso_err": np.array(a["vacf"]["iso_err"]),
+            "label": "FCC start" + (f", Q6={a['Q6']:.2f}" if a.get("Q6") else ""),
+            "windows": len(a["vacf"].get("iso_windows", [])) or None, "replicas": 1}
+
+
 def _fig13_vacf_elastic(get, A, ax) -> None:
-    for phi, mk in ((0.2, "o"), (0.45, "^"), (0.5, "v"), (0.55, "D")):
-        a = get(phi, 1.0, -1.0, shear=0.0, kind="fine")
-        if a is None:
-            continue
-        t = np.array(a["vacf"]["time"]) * math.sqrt(a["T"])
-        psi = np.abs(np.array(a["vacf"]["iso"]))
-        err = np.array(a["vacf"]["iso_err"])
-        ok = psi > 2 * err  # above the noise
-        ax.loglog(t[1:][ok[1:]], psi[1:][ok[1:]], mk, ms=2.5, label=f"φ={phi:g}")
+    for phi, mk, col in ((0.2, "o", "C0"), (0.45, "^", "C1"), (0.5, "v", "C2"), (0.55, "D", "C3")):
+        get(phi, 1.0, -1.0, shear=0.0, kind="fine", fig="fig13")  # for the redraw bookkeeping
+        for fig, face in (("fig13", col), ("fig13_fcc", "none")):
+            c = fig13_curve(A, phi, fig)
+            if c is None:
+                continue
+            t, psi, err = c["t"], np.abs(c["iso"]), c["iso_err"]
+            ok = psi > 2 * err  # above the noise
+            ax.loglog(t[1:][ok[1:]], psi[1:][ok[1:]], mk, ms=2.5 if fig == "fig13" else 3,
+                      color=col, mfc=face, mew=0.6,
+                      label=f"φ={phi:g}" + (f" ({c['label']})" if phi > 0.494 else ""))
     tt = np.array([0.5, 20.0])
     ax.loglog(tt, 0.05 * tt ** -1.5, "k--", label="t^(−3/2)")
     ax.set_xlabel("t √T / d")
     ax.set_ylabel("|ψ(t)|")
-    ax.set_title("Fig. 13: elastic, equilibrium (points above 2σ)")
-    _legend(ax, fontsize=7)
+    ax.set_title("Fig. 13: elastic, equilibrium (points above 2σ)", fontsize=9)
+    _legend(ax, fontsize=6)
 
 
 def _fig14_vacf(get, A, axs) -> None:
