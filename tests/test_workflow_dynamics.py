@@ -209,3 +209,73 @@ def test_a_selection_run_without_write_leaves_the_outputs(tmp_path):
     assert res["analyses"] == {} and res["checks"] is None
     assert (tmp_path / "fig11_fs_flow.png").read_bytes() == b"kept"
     assert not (tmp_path / "report.md").exists() and not (tmp_path / "diffusion.csv").exists()
+
+
+def _stored_point(tmp_path, p: "wf.Point", pr: dict, *, status: str, checks: list[dict],
+                  analysis: dict | None, reason: str | None = None) -> Store:
+    """A store holding one hand-made result document of ``p`` (no run)."""
+    from hybridshear.io.result import make_result
+    diag = {"analysis": analysis} if analysis is not None else {}
+    doc = make_result("edmd", wf.point_scene(p, pr), {"T": 1.0}, {"T": 0.0}, diag,
+                      {"cpu_s": 1.0}, status="failed" if status == "failed" else "ok",
+                      reason=reason, checks=checks)
+    doc = dict(doc)
+    doc["status"] = status
+    if reason is not None:
+        doc["reason"] = reason
+    store = Store(tmp_path / wf.STORE)
+    store.write(wf.point_key(p, pr), doc)
+    return store
+
+
+def test_a_point_that_is_not_ok_names_its_reason(tmp_path):
+    """A warning point (its ordering checks failed) and a failed one are listed with a reason
+    naming the failed checks and their values, never ``None`` (the report had printed
+    ``D φ=0.58 …: None`` for warning points, whose analysis carried no reason)."""
+    from hybridshear.workflow.dynamics_report import _summary
+    pr = _tiny_protocol(wf)
+    p = wf.Point(0.58, 0.9, -1.0, n=256, figs=("fig05",), seed=2, ordered=True)
+    q = wf.Point(0.50, 1.0, -1.0, shear_rate=0.0, kind="fine", figs=("fig13",))
+    checks = [{"name": "ordering_Q6", "passed": False, "value": 0.378},
+              {"name": "overlaps", "passed": True, "value": 0.0}]
+    ana = {"version": wf.ANALYSIS_VERSION, "status": "warning", "failed_checks": ["ordering_Q6"],
+           "T": 1.0, "Q6": 0.378}
+    # the document's own reason predates a re-judging: the present verdicts are named instead
+    store = _stored_point(tmp_path, p, pr, status="warning", checks=checks, analysis=ana,
+                          reason="failed checks: steady_state_T, ordering_Q6")
+    _stored_point(tmp_path, q, pr, status="failed", checks=[], analysis=None,
+                  reason="overlaps: 3 pairs")
+    traj = tmp_path / wf.TRAJECTORIES
+    a = wf.analyse_point(p, pr, store, traj)
+    b = wf.analyse_point(q, pr, store, traj)
+    assert a["reason"] == "failed checks: ordering_Q6 = 0.378"
+    assert b["reason"] == "overlaps: 3 pairs"
+    # ordering where the paper shows it makes the warning point valid; the failed one is not
+    assert wf.is_valid(a) and not wf.is_valid(b)
+    assert not wf.is_valid({**a, "point": {**a["point"], "ordered": False}})
+    text = "\n".join(_summary({p.name: a, q.name: b}, {**pr, "name": "tiny"}, {}, [p, q], []))
+    assert "None" not in text
+    assert "ordering_Q6 = 0.378" in text and "overlaps: 3 pairs" in text
+    assert "valid: 1" in text and "not valid: 1" in text
+
+
+def test_point_reason_is_never_none_unless_ok():
+    assert wf.point_reason({"status": "ok", "failed_checks": []}) is None
+    assert wf.point_reason({"status": "warning", "failed_checks": ["ordering_q6"]}) == \
+        "failed checks: ordering_q6"
+    assert wf.point_reason({"status": "warning"}) == "status 'warning', no reason recorded"
+    assert wf.point_reason({"status": "failed"}) == "status 'failed', no reason recorded"
+
+
+def test_melted_points_keep_the_fcc_points_keys():
+    """``start`` enters a point's store identity only when it is not the FCC default, so the
+    stored FCC points keep their keys; ``ordered`` never does."""
+    pr = {**_tiny_protocol(wf), "melt": {"e_n": 0.9, "strain": 2.0, "relax": 50.0,
+                                          "q6_max": 0.1}}
+    p = wf.Point(0.55, 1.0, -1.0, shear_rate=0.0, kind="fine")
+    assert "start" not in wf.point_scene(p, pr) and "melt" not in wf.point_scene(p, pr)
+    assert wf.point_key(p, pr) == wf.point_key(wf.Point(0.55, 1.0, -1.0, shear_rate=0.0,
+                                                        kind="fine", ordered=True), pr)
+    m = wf.Point(0.55, 1.0, -1.0, shear_rate=0.0, kind="fine", start="melt")
+    assert wf.point_scene(m, pr)["melt"] == pr["melt"] and m.name.endswith("_melt")
+    assert wf.point_key(m, pr) != wf.point_key(p, pr)
