@@ -17,7 +17,12 @@ Runs the EDMD trajectories the figures need, analyses them with :mod:`hybridshea
 * ``fig12_fs_gradient_vorticity.png`` — F_s against tγ̇k_y² and tγ̇k_z² (φ = 0.57, n = 1, 2, 3),
   with exp(−D k² t) from the MSD's D_yy, D_zz.
 * ``fig13_vacf_elastic.png`` — |ψ| of elastic smooth spheres at equilibrium (φ = 0.2, 0.45, 0.5,
-  0.55) against t√T/d, with a t^(−3/2) guide.
+  0.55) against t√T/d, with a t^(−3/2) guide.  Above freezing (φ = 0.494) the FCC start stays
+  crystalline, so φ = 0.5 and 0.55 start from a melt (the lattice sheared as a smooth e_n = 0.9
+  fluid for 20 strain units, then ``MELT["relax"]`` elastic collisions per particle); each run's
+  VACF windows count until the first whose neighbour-bond Q6 reaches ``MELT["q6_max"]`` (the
+  φ = 0.55 fluid crystallises within ~30–90 d/√T, so four seeds are pooled); the FCC runs are
+  drawn beside them (open symbols, tag ``fig13_fcc``).
 * ``fig14_vacf.png`` — ψ_xx, ψ_yy, ψ_zz of the sheared e_n = 0.9, e_t = 1 fluid (φ = 0.45, 0.5,
   0.55) against tγ̇, linear and log–log with a t^(−9/2) guide.
 * ``diffusion.csv`` — every point: T_t, collision rate, D_xx, D_yy, D_zz, D_xy (non-affine MSD,
@@ -26,7 +31,11 @@ Runs the EDMD trajectories the figures need, analyses them with :mod:`hybridshea
 * ``checks.json`` and ``report.md`` — the paper's statements and numbers beside ours, and the
   physics checks (two independent routes each; see below).
 
-Protocol (default, the paper's): FCC start, 2×10⁴ collisions per particle of equilibration, then
+Points where the paper shows ordering (Fig. 5's N = 256 box, Fig. 10's elastic φ = 0.50) are
+marked ``ordered``: their ordering checks fail, as they should, and they count as valid; every
+point that is not plainly ok is listed in the report with its reason.
+
+Protocol (default, the paper's): FCC start (or the melted start above), 2×10⁴ collisions per particle of equilibration, then
 a production run of 2×10⁴ collisions per particle (at least ``min_span`` strain units so the
 densest points still diffuse over several 1/γ̇), written as an H5MD trajectory of ~1000–2000
 equally spaced frames (MSD and F_s), or (VACF) of ``vacf_windows`` windows, each twice the

@@ -9,6 +9,12 @@ and the report):
 * :func:`run_point` — one point of the store, both stages: equilibrate, write the production
   trajectory ``trajectories/NAME.h5``, analyse it and store the result document with its analysis
   (``diagnostics.analysis``) under the store's lock (resumable: a stored point is not rerun);
+* :func:`melt_start` — a fluid start where the FCC lattice stays crystalline (``Point.start =
+  "melt"``): the lattice sheared as an inelastic fluid, then relaxed at the point's own e_n; the
+  VACF windows of such a run count until the first that orders (:func:`_window_order`), and
+  replicas of one state are pooled (:func:`pooled_vacf`);
+* :func:`is_valid` and :func:`point_reason` — whether a point counts (ok, or ordered where the
+  paper shows ordering, ``Point.ordered``) and, if it is not plainly ok, why (never None);
 * :func:`analyse_point` — the stored analysis (re-made from the trajectory when the analysis
   version changed and the trajectory is at hand); :mod:`hybridshear.analysis` (``msd``, ``isf``,
   ``vacf``) does the work;
@@ -41,10 +47,12 @@ from hybridshear.workflow.protocol import run_points
 #: inside the output folder
 STORE, TRAJECTORIES = "store", "trajectories"
 #: bump when the stored analysis changes meaning
-ANALYSIS_VERSION = 4
+ANALYSIS_VERSION = 5
 #: older cache versions still valid for points that do not draw F_s(k_x) (fig. 11): version 3
-#: predates the per-origin reference of the flow-direction F_s (hybridshear.analysis.isf)
-_COMPATIBLE = {3: lambda p: "fig11" not in p.figs}
+#: predates the per-origin reference of the flow-direction F_s (hybridshear.analysis.isf);
+#: version 4 for every point but the melted starts (a replica then needed two fluid windows)
+_COMPATIBLE = {3: lambda p: "fig11" not in p.figs and p.start == "fcc",
+               4: lambda p: p.start == "fcc"}
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 #: the (e_n, e_t) families of Figs 6–8
 D_FAMILIES = [(0.95, -1.0), (0.80, -1.0), (0.60, -1.0), (0.95, 1.0), (0.80, 1.0), (0.60, 1.0)]
@@ -389,8 +397,9 @@ def point_reason(a: dict, doc: dict | None = None) -> str | None:
 
 def is_valid(a: dict) -> bool:
     """Whether an analysed point counts: ok; or only its ordering checks failed and ordering is
-    what the paper shows there (``Point.ordered``), or it is a melted start whose analysed VACF
-    windows (those before it ordered, at least two) are all fluid."""
+    what the paper shows there (``Point.ordered``), or it is a melted start with at least one
+    fluid VACF window before it ordered (only those are analysed; the replicas of one state are
+    pooled, :func:`pooled_vacf`)."""
     if a.get("status") == "ok":
         return True
     if a.get("status") != "warning":
@@ -400,7 +409,7 @@ def is_valid(a: dict) -> bool:
         return False
     pt = a.get("point", {})
     return bool(pt.get("ordered")) or (pt.get("start") == "melt"
-                                       and (a.get("vacf_windows_used") or 0) >= 2)
+                                       and (a.get("vacf_windows_used") or 0) >= 1)
 
 
 def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
@@ -472,12 +481,11 @@ def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
         else:
             use = nwin
         a["vacf_windows_used"] = use
-        if use < 2:
+        if use < 1:  # a replica gives its fluid windows to the pool (pooled_vacf)
             t_ord = a["order_windows"][use]["t0"]
             a["status"] = "failed"
-            a["reason"] = (f"crystallised: Q6 above {q6max:g} in VACF window {use + 1} of "
-                           f"{nwin} (from t = {t_ord:.3g} of the production), fewer than 2 fluid "
-                           "windows")
+            a["reason"] = (f"crystallised: Q6 above {q6max:g} already in VACF window 1 of "
+                           f"{nwin} (from t = {t_ord:.3g} of the production)")
             a["cpu_s_analysis"] = cpu_seconds() - c0
             return a
         for w in range(use):
@@ -489,18 +497,23 @@ def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
                 gk[k].append(v["green_kubo"][k])
         idx = _sample(size // 2, 600)
         a["vacf"] = {"time": tv[: size // 2][idx].tolist()}
+        def err(arr: np.ndarray) -> np.ndarray:  # one window (a melted replica): no scatter
+            if len(arr) < 2:
+                return np.full(arr.shape[1], math.nan)
+            return arr.std(axis=0, ddof=1) / math.sqrt(len(arr))
+
         for k in psi:
             arr = np.array(psi[k])
             a["vacf"][k] = arr.mean(axis=0)[idx].tolist()
-            a["vacf"][k + "_err"] = (arr.std(axis=0, ddof=1) / math.sqrt(len(arr)))[idx].tolist()
+            a["vacf"][k + "_err"] = err(arr)[idx].tolist()
         arr = np.mean([np.array(psi[k]) for k in psi], axis=0)  # the isotropic average per window
         a["vacf"]["iso"] = arr.mean(axis=0)[idx].tolist()
         if melt is not None:  # the windows, so that replicas of one state can be pooled
             a["vacf"]["iso_windows"] = [row[idx].tolist() for row in arr]
-        a["vacf"]["iso_err"] = (arr.std(axis=0, ddof=1) / math.sqrt(len(arr)))[idx].tolist()
+        a["vacf"]["iso_err"] = err(arr)[idx].tolist()
         a["green_kubo"] = {k: float(np.mean(v)) for k, v in gk.items()}
-        a["green_kubo_err"] = {k: float(np.std(v, ddof=1) / math.sqrt(len(v)))
-                               for k, v in gk.items()}
+        a["green_kubo_err"] = {k: (float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1
+                                   else math.nan) for k, v in gk.items()}
         a["frame_dt"] = float(doc["diagnostics"]["frame_dt"])
     a["cpu_s_analysis"] = cpu_seconds() - c0
     return a
@@ -649,6 +662,8 @@ def pooled_vacf(hits: list[dict]) -> dict[str, Any] | None:
         t = np.array(a["vacf"]["time"]) * math.sqrt(a["T"])
         for w in a["vacf"]["iso_windows"]:
             rows.append(np.interp(t0, t, np.array(w), right=np.nan))
+    if len(rows) < 2:  # no scatter to give an error
+        return None
     arr = np.array(rows)
     good = np.all(np.isfinite(arr), axis=0)
     arr, t0 = arr[:, good], t0[good]

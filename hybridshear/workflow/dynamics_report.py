@@ -105,10 +105,14 @@ def _fig05(A: dict[str, dict], pr: dict, get) -> list[str]:
           "and every MSD grows ∝ t.", "",
           "| N | Q6 | q6 | D_xx | D_yy | D_zz | local slope of ⟨Δy²⟩ (tγ̇ 1→10) |", "|---|---|---|---|---|---|---|"]
     from hybridshear.workflow.dynamics_figures import fig05_sizes
-    for n in fig05_sizes(A) or [256, 500]:
-        a = get(0.58, 0.9, -1.0, n=n, fig="fig05")
+    rows = [get(0.58, 0.9, -1.0, n=n, fig="fig05") for n in fig05_sizes(A) or [256, 500]]
+    # the other N = 256 seeds run (fig05_seed1): does the small box order whatever the seed?
+    rows += [a for a in lookup_all(A, 0.58, 0.9, -1.0, 256, 1.0, "D", need="msd")
+             if "fig05" not in a["point"]["figs"]]
+    for a in rows:
         if a is None:
             continue
+        n = a["point"]["n"]
         slope = math.nan
         if "msd" in a:
             t, y = np.array(a["msd"]["time"]), np.array(a["msd"]["yy"])
@@ -119,6 +123,15 @@ def _fig05(A: dict[str, dict], pr: dict, get) -> list[str]:
         L.append(f"| {n} (seed {seed}) | {_fmt(a['Q6'], a['Q6_err'], 3)} | {_fmt(a['q6'], a['q6_err'], 3)} | "
                  f"{_fmt(a['D']['xx'], a['D_err']['xx'])} | {_fmt(a['D']['yy'], a['D_err']['yy'])}"
                  f" | {_fmt(a['D']['zz'], a['D_err']['zz'])} | {_fmt(slope, nd=3)} |")
+    small = [a for a in rows if a is not None and a["point"]["n"] == 256]
+    if small:
+        n_ord = sum(1 for a in small if "ordering_Q6" in (a.get("failed_checks") or []))
+        L += ["", f"The N = 256 box ordered in {n_ord} of {len(small)} seeds run (the ordering "
+              "checks flag Q6 above the random-state bound; that is the state Fig. 5 shows, so "
+              "these points count as valid)" + "".join(
+                  f"; N = 500: Q6 = {a['Q6']:.3f}, "
+                  + ("random" if "ordering_Q6" not in (a.get("failed_checks") or []) else "ORDERED")
+                  for a in rows if a is not None and a["point"]["n"] == 500) + "."]
     return L
 
 
