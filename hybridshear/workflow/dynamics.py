@@ -50,9 +50,9 @@ STORE, TRAJECTORIES = "store", "trajectories"
 ANALYSIS_VERSION = 5
 #: older cache versions still valid for points that do not draw F_s(k_x) (fig. 11): version 3
 #: predates the per-origin reference of the flow-direction F_s (hybridshear.analysis.isf);
-#: version 4 for every point but the melted starts (a replica then needed two fluid windows)
-_COMPATIBLE = {3: lambda p: "fig11" not in p.figs and p.start == "fcc",
-               4: lambda p: p.start == "fcc"}
+#: version 4 but for a melted start that it failed (a replica then needed two fluid windows)
+_COMPATIBLE = {3: lambda p, a: "fig11" not in p.figs and p.start == "fcc",
+               4: lambda p, a: p.start == "fcc" or a.get("status") != "failed"}
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
 #: the (e_n, e_t) families of Figs 6–8
 D_FAMILIES = [(0.95, -1.0), (0.80, -1.0), (0.60, -1.0), (0.95, 1.0), (0.80, 1.0), (0.60, 1.0)]
@@ -358,7 +358,7 @@ def analyse_point(p: Point, pr: dict[str, Any], store: Store,
     a = doc["diagnostics"].get("analysis")
     v = None if a is None else a.get("version")
     h5 = traj / f"{p.name}.h5"
-    if v != ANALYSIS_VERSION and not (v in _COMPATIBLE and _COMPATIBLE[v](p)) and h5.exists():
+    if v != ANALYSIS_VERSION and not (v in _COMPATIBLE and _COMPATIBLE[v](p, a)) and h5.exists():
         a = doc["diagnostics"]["analysis"] = _analyse(p, doc, h5)
         store.write(key, doc)
     if a is None:

@@ -15,7 +15,6 @@ from hybridshear.workflow.dynamics import (
     lookup,
     lookup_all,
     point_reason,
-    pooled_vacf,
 )
 from hybridshear.workflow.dynamics import family as _family
 
