@@ -279,3 +279,18 @@ def test_melted_points_keep_the_fcc_points_keys():
     m = wf.Point(0.55, 1.0, -1.0, shear_rate=0.0, kind="fine", start="melt")
     assert wf.point_scene(m, pr)["melt"] == pr["melt"] and m.name.endswith("_melt")
     assert wf.point_key(m, pr) != wf.point_key(p, pr)
+
+
+def test_a_melted_replica_counts_by_its_fluid_windows():
+    """A melted start is valid with one fluid VACF window before it ordered, whatever its
+    whole-production ordering and shear-stress checks say; not with none, nor with another
+    failed check."""
+    from dataclasses import asdict
+    m = asdict(wf.Point(0.55, 1.0, -1.0, shear_rate=0.0, kind="fine", start="melt"))
+    a = {"point": m, "status": "warning", "vacf_windows_used": 1,
+         "failed_checks": ["steady_state_shear_stress", "ordering_Q6"]}
+    assert wf.is_valid(a)
+    assert not wf.is_valid({**a, "vacf_windows_used": 0})
+    assert not wf.is_valid({**a, "failed_checks": ["ordering_Q6", "steady_state_T"]})
+    fcc = {**a, "point": {**m, "start": "fcc"}}  # an FCC point that is not marked ordered
+    assert not wf.is_valid(fcc)

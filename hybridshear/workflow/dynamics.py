@@ -399,17 +399,24 @@ def is_valid(a: dict) -> bool:
     """Whether an analysed point counts: ok; or only its ordering checks failed and ordering is
     what the paper shows there (``Point.ordered``), or it is a melted start with at least one
     fluid VACF window before it ordered (only those are analysed; the replicas of one state are
-    pooled, :func:`pooled_vacf`)."""
+    pooled, :func:`pooled_vacf`) whose failed checks are ordering or the equilibrium shear
+    stress checks of the whole production."""
     if a.get("status") == "ok":
         return True
     if a.get("status") != "warning":
         return False
     failed = a.get("failed_checks") or []
+    pt = a.get("point", {})
+    if pt.get("start") == "melt":
+        # the checks judge the whole production, the analysis only its fluid windows: a run
+        # that orders later fails ordering and, as its crystal takes up a stress, the shear
+        # stress checks of an equilibrium run (P_xy = 0)
+        return (bool(failed) and all(c.startswith("ordering") or "shear_stress" in c
+                                     for c in failed)
+                and (a.get("vacf_windows_used") or 0) >= 1)
     if not failed or not all(c.startswith("ordering") for c in failed):
         return False
-    pt = a.get("point", {})
-    return bool(pt.get("ordered")) or (pt.get("start") == "melt"
-                                       and (a.get("vacf_windows_used") or 0) >= 1)
+    return bool(pt.get("ordered"))
 
 
 def _analyse(p: Point, doc: dict, h5: Path) -> dict[str, Any]:
