@@ -294,3 +294,19 @@ def test_a_melted_replica_counts_by_its_fluid_windows():
     assert not wf.is_valid({**a, "failed_checks": ["ordering_Q6", "steady_state_T"]})
     fcc = {**a, "point": {**m, "start": "fcc"}}  # an FCC point that is not marked ordered
     assert not wf.is_valid(fcc)
+
+
+def test_sign_lobes_of_a_damped_cosine():
+    """A damped cosine has one lobe per half period while it is above the noise."""
+    from hybridshear.workflow.dynamics_report import sign_lobes
+    t = np.linspace(0.0, 10.0, 2001)
+    psi = np.exp(-t / 3.0) * np.cos(math.pi * t)   # sign changes at t = 0.5, 1.5, ...
+    err = np.full_like(t, 0.01)
+    lobes = sign_lobes(t, psi, err)
+    # |ψ| > 3σ = 0.03 while e^(−t/3) > 0.03: every half period up to t = 10 is a lobe
+    assert [s for s, *_ in lobes] == [1, -1] * 5 + [1]
+    assert lobes[1][1] == pytest.approx(0.5, abs=0.02) and lobes[1][2] == pytest.approx(
+        1.5, abs=0.03)
+    assert lobes[1][3] == pytest.approx(-math.exp(-1 / 3.0), abs=0.01)
+    # beneath the noise nothing is a lobe
+    assert sign_lobes(t, 0.001 * psi, err) == []

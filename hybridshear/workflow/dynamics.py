@@ -627,7 +627,9 @@ def green_kubo_iso(b: dict) -> tuple[float, float]:
     if "green_kubo" not in b:
         return b["green_kubo_iso"], b["green_kubo_iso_err"]
     return (float(np.mean([b["green_kubo"][k] for k in ("xx", "yy", "zz")])),
-            float(math.sqrt(sum(b["green_kubo_err"][k] ** 2 for k in ("xx", "yy", "zz"))) / 3))
+            float(math.sqrt(sum((math.nan if b["green_kubo_err"][k] is None  # one window
+                                 else b["green_kubo_err"][k]) ** 2
+                                for k in ("xx", "yy", "zz"))) / 3))
 
 
 def lookup(A: dict[str, dict], phi: float, e_n: float, e_t: float, n: int = 500,
@@ -691,7 +693,8 @@ CSV_COLUMNS = ["name", "family", "phi", "e_n", "e_t", "N", "shear_rate", "kind",
                "status", "T", "T_err", "collision_rate", "collision_rate_err", "Q6", "Q6_err",
                "strain", "time", "overlaps", "D_xx", "D_xx_err", "D_yy", "D_yy_err", "D_zz",
                "D_zz_err", "D_xy", "D_xy_err", "D_isf_yy", "D_isf_yy_err", "D_isf_zz",
-               "D_isf_zz_err", "D_green_kubo_iso", "D_green_kubo_iso_err", "cpu_s_run"]
+               "D_isf_zz_err", "D_green_kubo_iso", "D_green_kubo_iso_err", "cpu_s_run",
+               "valid", "reason"]
 
 
 def write_csv(A: dict[str, dict], path: Path) -> None:
@@ -705,8 +708,9 @@ def write_csv(A: dict[str, dict], path: Path) -> None:
             p = Point(**{**a["point"], "figs": tuple(a["point"]["figs"])})
             row = {"name": name, "family": p.family, "phi": p.phi, "e_n": p.e_n, "e_t": p.e_t,
                    "N": p.n, "shear_rate": p.shear_rate, "kind": p.kind,
-                   "status": a.get("status")}
-            if a.get("status") == "ok":
+                   "status": a.get("status"), "valid": is_valid(a),
+                   "reason": a.get("reason") or point_reason(a)}
+            if is_valid(a):
                 for k in ("protocol", "T", "T_err", "collision_rate", "collision_rate_err", "Q6",
                           "Q6_err", "strain", "time", "overlaps", "cpu_s_run"):
                     row[k] = a.get(k)

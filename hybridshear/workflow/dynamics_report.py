@@ -37,6 +37,31 @@ def _tail_slope(t: np.ndarray, psi: np.ndarray, err: np.ndarray, t0: float,
     return float(coef[0]), float(math.sqrt(cov[0, 0]))
 
 
+def sign_lobes(t: np.ndarray, psi: np.ndarray, err: np.ndarray, n_sigma: float = 3.0,
+               run: int = 3) -> list[tuple[int, float, float, float]]:
+    """The signed lobes of a correlation function: runs of at least ``run`` consecutive samples
+    beyond ``n_sigma`` standard errors with one sign (shorter runs and samples within the noise
+    are skipped; neighbouring runs of one sign are merged).  [(sign, t_first, t_last, peak)]."""
+    s = np.where(psi > n_sigma * err, 1, np.where(psi < -n_sigma * err, -1, 0))
+    out: list[tuple[int, float, float, float]] = []
+    i, n = 0, len(s)
+    while i < n:
+        j = i
+        while j < n and s[j] == s[i]:
+            j += 1
+        if s[i] != 0 and j - i >= run:
+            seg = psi[i:j]
+            peak = float(seg[np.argmax(np.abs(seg))])
+            if out and out[-1][0] == s[i]:
+                old = out[-1]
+                out[-1] = (old[0], old[1], float(t[j - 1]),
+                           old[3] if abs(old[3]) >= abs(peak) else peak)
+            else:
+                out.append((int(s[i]), float(t[i]), float(t[j - 1]), peak))
+        i = j
+    return out
+
+
 def _summary(A: dict[str, dict], pr: dict, runtime: dict, planned: list[Point] | None,
              not_redrawn) -> list[str]:
     """Title, protocol, cost, and the points not run, failed or migrated."""
@@ -274,7 +299,7 @@ def _vacf(A: dict[str, dict], get) -> list[str]:
           "the first whose neighbour-bond Q6 reaches the fluid bound; open symbols: the FCC "
           "start (crystal).", "",
           "| φ | start | runs | windows | Q6 per window (max of 8 frames) | first ψ < −2σ "
-          "(t√T/d) | sign changes above 2σ | slope of ln|ψ|, t√T/d 1–5 |",
+          "(t√T/d) | lobes beyond 3σ: sign, t√T/d from–to, peak | slope of ln|ψ|, t√T/d 1–5 |",
           "|---|---|---|---|---|---|---|---|"]
     from hybridshear.workflow.dynamics_figures import fig13_curve
     for phi in (0.2, 0.45, 0.5, 0.55):
@@ -284,8 +309,8 @@ def _vacf(A: dict[str, dict], get) -> list[str]:
                 continue
             t, psi, err = c["t"], np.asarray(c["iso"]), np.asarray(c["iso_err"])
             neg = np.nonzero(psi < -2 * err)[0]
-            sig = np.sign(psi[np.abs(psi) > 2 * err])
-            flips = int(np.sum(sig[1:] != sig[:-1])) if sig.size else 0
+            lobes = "; ".join(f"{'+' if sg > 0 else '−'} {a0:.3g}–{a1:.3g} ({pk:.2g})"
+                              for sg, a0, a1, pk in sign_lobes(t, psi, err)[1:])
             sl, se = _tail_slope(t, psi, err, 1.0, 5.0)
             hits = [a for a in lookup_all(A, phi, 1.0, -1.0, 500, 0.0, "fine", need="vacf",
                                           fig=fig) if fig in a["point"]["figs"]]
@@ -299,10 +324,59 @@ def _vacf(A: dict[str, dict], get) -> list[str]:
                           if a.get("Q6") is not None)
             L.append(f"| {phi:g} | {'melt' if melt else 'FCC'} | {c.get('replicas') or 1} | "
                      f"{c.get('windows') or '–'} | {q6} | "
-                     f"{f'{t[neg[0]]:.3f}' if neg.size else 'never'} | {flips} | "
+                     f"{f'{t[neg[0]]:.3f}' if neg.size else 'never'} | {lobes or '–'} | "
                      f"{_fmt(sl, se, 3)} |")
     L += ["", "(* a window at or above the fluid bound: it and the later ones are not used.  "
-          "Slope errors ignore the lag-to-lag correlation; paper and Alder–Wainwright: −3/2.)"]
+          "Lobes: after the first, positive one from t = 0; a lobe is at least 3 consecutive "
+          "samples beyond 3σ.  Slope errors ignore the lag-to-lag correlation; paper and "
+          "Alder–Wainwright: −3/2.)"]
+    # against the paper's description, measured
+    rev, nlob, late = {}, {}, {}
+    for phi in (0.45, 0.5, 0.55):
+        for fig in ("fig13", "fig13_fcc"):
+            c = fig13_curve(A, phi, fig)
+            if c is None:
+                continue
+            lob = sign_lobes(c["t"], np.asarray(c["iso"]), np.asarray(c["iso_err"]))
+            nlob[(phi, fig)] = len(lob) - 1
+            late[(phi, fig)] = [(a0, pk) for _, a0, _, pk in lob[2:]]
+            if fig == "fig13" and len(lob) > 1:
+                rev[phi] = lob[1][1]
+    if rev:
+        mono = all(rev[a] > rev[b] for a, b in zip(sorted(rev), sorted(rev)[1:]))
+        L += ["", "Against the paper's description of fig. 13:",
+              "* sign reversal of the fluid (first lobe below −3σ) at t√T/d = " + ", ".join(
+                  f"{rev[f]:.3g} (φ = {f:g})" for f in sorted(rev)) + (
+                  " — earlier as φ grows, as the paper says." if mono else
+                  " — NOT monotonic in φ, unlike the paper."),
+              "* lobes after the first (beyond 3σ): fluid " + ", ".join(
+                  f"φ = {f:g}: {n}" for (f, g), n in sorted(nlob.items()) if g == "fig13")
+              + "; FCC start (crystal) " + (", ".join(
+                  f"φ = {f:g}: {n}" for (f, g), n in sorted(nlob.items()) if g == "fig13_fcc")
+                  or "–")
+              + ".  Lobes after the first negative one: " + "; ".join(
+                  f"{'fluid' if g == 'fig13' else 'FCC'} φ = {f:g}: " + ", ".join(
+                      f"{pk:+.1e} from t√T/d = {a0:.2g}" for a0, pk in v)
+                  for (f, g), v in sorted(late.items()) if v)
+              + ".  The paper's \"alternate peaks … positive and negative\" (repeated sign "
+              "changes) are what the crystal (FCC start) shows; the melted fluid reverses once, "
+              "and its negative lobe decays into the noise."]
+    gk = []
+    for phi in (0.5, 0.55):  # the melted fluid's diffusion: Green–Kubo against Speedy's fit
+        hits = [a for a in lookup_all(A, phi, 1.0, -1.0, 500, 0.0, "fine", fig="fig13")
+                if a["point"].get("start") == "melt" and "green_kubo" in a]
+        if not hits:
+            continue
+        from hybridshear.theory import speedy_self_diffusion
+        from hybridshear.workflow.dynamics import green_kubo_iso
+        vals = [green_kubo_iso(a) for a in hits]
+        ds = float(speedy_self_diffusion(phi, float(np.mean([a["T"] for a in hits]))))
+        gk.append(f"φ = {phi:g}: " + ", ".join(
+            f"s{a['point'].get('seed') or 1} {_fmt(v, e, 3)}" for a, (v, e) in zip(hits, vals))
+            + f" (Speedy's MD fit {ds:.3g})")
+    if gk:
+        L += ["* the melted fluid diffuses: Green–Kubo D (∫ψ over the fluid windows' lags, per "
+              "run) " + "; ".join(gk) + ".  The FCC start's is ≈ 0 (crystal)."]
     not_valid = [a for a in A.values() if a["point"]["kind"] == "fine"
                  and a["point"]["shear_rate"] == 0 and a.get("status") == "failed"]
     for a in not_valid:
