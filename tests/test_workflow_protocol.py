@@ -39,3 +39,16 @@ def test_out_folder_is_made_or_refused_in_one_line(tmp_path, capsys):
     assert e.value.code == 2
     assert capsys.readouterr().err.strip().endswith("is a file; allowed a folder")
     assert (tmp_path / "f").read_text() == "x"
+
+
+def test_the_dynamics_workflow_refuses_a_file_as_out(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    f = tmp_path / "f"
+    f.write_text("x")
+    script = Path(__file__).resolve().parents[1] / "workflows" / "kumaran2009_dynamics.py"
+    r = subprocess.run([sys.executable, str(script), str(f), "--no-run"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip().endswith("is a file; allowed a folder")
+    assert f.read_text() == "x"

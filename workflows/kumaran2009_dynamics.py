@@ -84,6 +84,7 @@ from typing import Any
 from hybridshear.io.result import cpu_seconds
 from hybridshear.sweep.store import Store
 from hybridshear.workflow.dynamics import D_FAMILIES, STORE, Point, run_workflow
+from hybridshear.workflow.protocol import out_folder
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "kumaran2009_dynamics"
 #: seed 001 Table 1, φ_max without overlaps (the D families are run up to it)
@@ -204,6 +205,11 @@ def main(argv=None) -> int:
     ns = ap.parse_args(argv)
     if ns.out is None:
         ns.out = str(DEFAULT_OUT / "quick" if ns.quick else DEFAULT_OUT)
+    try:
+        out_folder(ns.out)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     pr = protocol(ns.quick)
     pts = points_of(pr)
     if ns.migrate:
