@@ -245,3 +245,19 @@ def test_bad_until_is_one_line_and_exit_2(tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "workflows" / "atlas.py"), str(tmp_path),
                         "--until", "noon"], capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 2 and "--until" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_reference_off_its_one_over_n_line_judges_no_setting():
+    from hybridshear.workflow.atlas_report import scene_summary
+    ref = {k: {"n_sizes": 3, "rel_error": 0.001, "converged": True, "fit_p": 0.5, "chi2": 0.4}
+           for k in atlas.OBSERVABLES}
+    rows = [{"setting": "a", "method": "edmd", "cpu_s": 1.0, "bound": 0.004, "status": "ok",
+             "reference_run": False, "ref_converged": True, "failed_checks": "",
+             "reason": None} for _ in atlas.OBSERVABLES]
+    sc = atlas.AtlasScene(0.2, 0.7)
+    good = scene_summary(sc, rows, ref, 0.002)
+    assert good["reference"] and good["best_5_judged"] and good["best_1"]["setting"] == "a"
+    ref["T"].update(fit_p=1e-60, chi2=308.0, converged=False)
+    bad = scene_summary(sc, rows, ref, 0.002)
+    assert not bad["reference"] and not bad["best_1_judged"] and bad["best_1"] is None
+    assert "T (χ² 308)" in bad["reference_why"] and "target" not in bad["reference_why"]

@@ -25,7 +25,8 @@ TOLERANCES = {"best_1": 0.01, "best_5": 0.05}
 _SIMULATIONS = {"edmd", "dsmc", "lammps"}
 
 
-def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str, Any]:
+def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict,
+                  target: float = atlas.FULL.target) -> dict[str, Any]:
     """Reference converged (all five observables), its largest relative error, cheapest at 1 %
     and 5 % (judged where the reference has all five observables from ≥ 3 sizes and is
     :data:`~hybridshear.workflow.atlas.REF_MARGIN` times more precise than the tolerance), and
@@ -33,9 +34,18 @@ def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict) -> dict[str
     full = bool(ref) and all(k in ref and ref[k]["n_sizes"] >= 3 for k in atlas.OBSERVABLES)
     err = max(ref[k]["rel_error"] for k in atlas.OBSERVABLES) if full else math.inf
     conv = full and all(ref[k]["converged"] for k in atlas.OBSERVABLES)
-    out = {"reference": conv, "reference_rel_error": err, "failures": failure_summary(rows)}
-    for key, tol in TOLERANCES.items():
-        out[key + "_judged"] = err * atlas.REF_MARGIN <= tol
+    off_line = [k for k in atlas.OBSERVABLES if full and ref[k].get("fit_p", math.nan)
+                < atlas.FIT_P_MIN]
+    why = []
+    if full and err > target * (1 + 1e-9):
+        why.append(f"±{100 * err:.2g} %, above the {100 * target:g} % target")
+    if off_line:
+        why.append("sizes off the 1/N line in " + ", ".join(
+            f"{k} (χ² {ref[k]['chi2']:.3g})" for k in off_line))
+    out = {"reference": conv, "reference_rel_error": err, "reference_why": "; ".join(why),
+           "failures": failure_summary(rows)}
+    for key, tol in TOLERANCES.items():  # a reference off its 1/N line judges nothing
+        out[key + "_judged"] = err * atlas.REF_MARGIN <= tol and not off_line
         out[key] = atlas.cheapest(rows, tol) if out[key + "_judged"] else None
     return out
 
@@ -71,8 +81,8 @@ def _words(d: atlas.Design, summ: dict[str, dict]) -> list[str]:
         s = summ.get(sc.name, {})
         if not (s.get("best_1_judged") or s.get("best_5_judged")):
             continue
-        parts = [] if s.get("reference") else [
-            f"(reference ±{100 * s['reference_rel_error']:.2g} %, above the 0.2 % target)"]
+        parts = [] if s.get("reference") or not s.get("reference_why") else [
+            f"(reference not converged: {s['reference_why']})"]
         for key, tol in TOLERANCES.items():
             b = s.get(key)
             if not s.get(key + "_judged"):
@@ -103,7 +113,7 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
             ref_rows.append(r)
         rows = atlas.point_rows(sc, d, led, ref, bias)
         pt_rows += rows
-        summ[sc.name] = scene_summary(sc, rows, ref)
+        summ[sc.name] = scene_summary(sc, rows, ref, d.target)
         if any(not r["reference_run"] and r["method"] in _SIMULATIONS for r in rows):
             scene_chart(sc, rows, ref, out / "charts" / f"{sc.name}.png")
     atlas.write_csv(ref_rows, out / "references.csv", atlas.REFERENCE_COLUMNS)
