@@ -207,8 +207,11 @@ def _sheared(doc: Mapping) -> bool:
 
 
 def _driven(doc: Mapping) -> bool:
-    """A transient run with an energy drive (anti-drag, BGK): λ/l0 decays by design."""
-    return (doc.get("scene") or {}).get("drive") not in (None, "none")
+    """A transient run: an energy drive (anti-drag, BGK), or a document of kind ``transient``
+    (DSMC's undriven elastic USF, the Naitoh–Ono transient): λ/l0 decays by design."""
+    obs = doc.get("observables") or {}
+    return ((doc.get("scene") or {}).get("drive") not in (None, "none")
+            or (isinstance(obs, Mapping) and obs.get("kind") == "transient"))
 
 
 def _soft(doc: Mapping) -> bool:
@@ -257,7 +260,8 @@ def steady_state(doc: Mapping, series: Mapping | None = None,
     """No trend of the block series across the production run (slope in units of its error) and
     no transient the equilibration detection would discard."""
     if _driven(doc):
-        why = "driven transient run: λ/l0 decays by design (see lambda_window)"
+        why = ("transient run (driven, or undriven elastic): λ/l0 decays by design "
+               "(see lambda_window)")
         return [skipped(f"{c}_{k}", why) for k in names for c in ("steady_state", "equilibration")]
     ser = _series(doc, series)
     out: list[Check] = []
@@ -350,7 +354,8 @@ def energy_balance(doc: Mapping) -> Check:
     if not _sheared(doc):
         return skipped(name, "not sheared: no shear work")
     if _driven(doc):
-        return skipped(name, "driven run: the drive feeds energy, the balance is not shear vs D")
+        return skipped(name, "transient run: the drive feeds energy or T grows, the balance "
+                             "is not shear vs D")
     obs, err = doc.get("observables") or {}, doc.get("errors") or {}
     eb, e = _num(obs, "energy_balance"), _num(err, "energy_balance")
     if eb is None:

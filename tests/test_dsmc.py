@@ -182,6 +182,24 @@ def test_steady_run_carries_its_block_series_and_is_judged_on_them(replicas):
         assert by[name]["passed"] is not None, by[name]
 
 
+def test_elastic_undriven_transient_gives_no_steady_theta_and_is_judged_as_transient():
+    """``dsmc --e-n 1 --drive none`` (the Naitoh–Ono transient, run for η*) reported status ok
+    with a "steady" θ and τ_xy (window means of a T that grows without bound), and its checks
+    took it for a steady run: no λ/l0 window check.  θ and τ_xy are now only in the series."""
+    sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=1.0, drive="none", n_particles=300,
+                                   lambda_start=0.1, lambda_window=0.08, lambda_end=0.06,
+                                   n_blocks=4, seed=5)).run()
+    doc = sim.result()
+    validate_result(doc)
+    o = doc["observables"]
+    assert o["kind"] == "transient" and math.isfinite(o["eta_star"])
+    assert "theta" not in o and "tau_xy" not in o and "T" not in o
+    assert "theta" not in doc["errors"] and "theta" in o["time_series"]
+    by = {c["name"]: c for c in doc["checks"]}
+    assert by["lambda_window"]["passed"] is True
+    assert by["steady_state_T"]["passed"] is None and "transient" in by["steady_state_T"]["why"]
+
+
 def test_hcs_run_has_no_block_series():
     """Only the steady USF has a steady T and shear stress to judge by blocks."""
     sim = DSMCSimulation(DSMCScene(phi=0.2, e_n=0.8, n_particles=300, n_blocks=4, seed=1,

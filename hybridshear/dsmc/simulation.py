@@ -435,6 +435,10 @@ class DSMCSimulation:
                 "cumulant", "zeta_star", "nu_over_nuM", "theta", "tau_xy"]
         obs: dict[str, Any] = {}
         err: dict[str, Any] = {}
+        if s.kind != "steady":
+            # θ and τ_xy are the steady undriven USF's: in a transient T (so θ) grows without
+            # bound, and the window mean of a growing θ is no steady value (kept in the series)
+            keys = keys[:-2]
         for k in keys:
             v, e = self.estimate(k)
             obs[k], err[k] = v, e
