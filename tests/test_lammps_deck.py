@@ -177,3 +177,14 @@ def test_sheared_elastic_contacts_are_refused_as_by_edmd(tmp_path, capsys, e_t):
     assert main(["lammps", "--write-deck", str(tmp_path / "d"), *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no steady state" in err[0] and not (tmp_path / "d").exists()
+
+
+def test_sheared_elastic_ladder_is_refused_as_lammps(tmp_path, capsys):
+    """``ladder --e-n 1`` under shear ran every rung through ``run_scene`` (not the ``lammps``
+    command, which refuses the scene): refused in one line with the same message, nothing run."""
+    flags = [x if x != "0.9" else "1" for x in FLAGS]
+    out = tmp_path / "lad"
+    assert main(["ladder", "--out", str(out), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "e_n=1.0 is invalid" in err[0] and "no steady state" in err[0]
+    assert not out.exists()

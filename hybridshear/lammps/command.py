@@ -167,6 +167,17 @@ def _refuse_edmd_flags(ns) -> None:
                                f"{_WHY_NOT[name]}")
 
 
+def _refuse_sheared_elastic(scene: LammpsScene) -> None:
+    """Elastic contacts (e_n = 1, smooth or e_t = 1) conserve energy: refused under shear, as by
+    ``edmd``."""
+    if scene.shear_rate > 0 and scene.e_n == 1.0 and scene.e_t in (-1.0, 1.0):
+        kind = "smooth" if scene.e_t == -1.0 else "perfectly rough (e_t = 1)"
+        raise _input_error(f"e_n={scene.e_n!r} is invalid with shear_rate={scene.shear_rate!r} "
+                           f"for {kind} spheres: elastic collisions under shear have no steady "
+                           "state (the shear work heats the system without bound); allowed "
+                           "e_n < 1, a rough -1 < e_t < 1, or shear_rate=0 (equilibrium)")
+
+
 def cmd_lammps(ns) -> int:
     from hybridshear.lammps.runner import LammpsRun, run_scene
     _refuse_edmd_flags(ns)
@@ -176,13 +187,7 @@ def cmd_lammps(ns) -> int:
                                "then import it")
         return _cmd_import(ns)
     scene = LammpsScene.from_args(ns)
-    # elastic contacts (e_n = 1, smooth or e_t = 1) conserve energy: refused as by ``edmd``
-    if scene.shear_rate > 0 and scene.e_n == 1.0 and scene.e_t in (-1.0, 1.0):
-        kind = "smooth" if scene.e_t == -1.0 else "perfectly rough (e_t = 1)"
-        raise _input_error(f"e_n={scene.e_n!r} is invalid with shear_rate={scene.shear_rate!r} "
-                           f"for {kind} spheres: elastic collisions under shear have no steady "
-                           "state (the shear work heats the system without bound); allowed "
-                           "e_n < 1, a rough -1 < e_t < 1, or shear_rate=0 (equilibrium)")
+    _refuse_sheared_elastic(scene)
     ranks = _ranks(ns)
     if not ns.dump_strain > 0 or ns.dump_strain == float("inf"):
         raise _input_error(f"--dump-strain={ns.dump_strain!r} is invalid: allowed a number > 0")
@@ -229,6 +234,7 @@ def cmd_ladder(ns) -> int:
     ks = _stiffnesses(ns.stiffness)
     ns.stiffness = None
     base = LammpsScene.from_args(ns)
+    _refuse_sheared_elastic(base)
     ranks = _ranks(ns)
     if ns.fit_points < 1:
         raise _input_error(f"--fit-points={ns.fit_points} is invalid: allowed an integer >= 1")
