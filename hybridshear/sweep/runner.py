@@ -121,15 +121,64 @@ CHILD_REAP_S = 5.0
 CLUSTER_START_ATTEMPTS = 3
 
 
+def _live_clusters() -> set:
+    """The SpecClusters of this process that distributed's atexit ``close_clusters`` would close."""
+    from distributed.deploy.spec import SpecCluster
+    return set(SpecCluster._instances)
+
+
+def _quiet_teardown() -> None:
+    """After a Ctrl-C the sweep ends with its one-line message: the tasks and callbacks of an
+    interrupted cluster that fail as it is torn down (a nanny start that cannot finish, an
+    interrupted ``sync``) are not logged on top of it."""
+    for name in ("asyncio", "distributed", "tornado.application"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def close_interrupted(cluster) -> None:
+    """Close a cluster whose start (or run) a Ctrl-C cut short, whatever state it was left in.
+
+    Its plain ``close`` — ours, or distributed's atexit ``close_clusters`` — fails on a nanny
+    still in ``Status.init`` (``AssertionError: Status.init``, a traceback after the one-line
+    message): the workers are killed and the close is bounded (:func:`abandon_cluster`), then the
+    cluster is marked closed and forgotten by distributed.  The resource tracker is left to end
+    with us (stopped now, it warns of the "leaked" semaphores of the killed workers' nannies,
+    which the exit's own finalizers release)."""
+    from distributed.core import Status
+    from distributed.deploy.spec import SpecCluster
+    _quiet_teardown()
+    abandon_cluster(None, cluster)
+    with contextlib.suppress(Exception):
+        cluster.status = Status.closed
+    SpecCluster._instances.discard(cluster)
+
+
 def start_local_cluster(n_workers: int | None = None, attempts: int = CLUSTER_START_ATTEMPTS):
-    """:func:`local_cluster`, retried when a worker dies while the cluster starts."""
+    """:func:`local_cluster`, retried when a worker dies while the cluster starts; a Ctrl-C
+    during the start closes the half-started cluster (:func:`close_interrupted`)."""
+    from distributed.core import Status
     last = None
+    before = _live_clusters()
+
+    def leftovers():
+        # the clusters of the failed or interrupted attempts that are not closed
+        for c in _live_clusters() - before:
+            if getattr(c, "status", Status.closed) != Status.closed:
+                close_interrupted(c)
     for _ in range(attempts):
         try:
             return local_cluster(n_workers)
+        except KeyboardInterrupt:
+            leftovers()
+            raise
         except Exception as exc:  # a nanny whose worker was killed during start-up
             last = exc
-            time.sleep(1.0)
+            try:
+                leftovers()
+                time.sleep(1.0)
+            except KeyboardInterrupt:
+                leftovers()
+                raise
     raise RuntimeError(f"could not start a LocalCluster of {n_workers or default_workers()} "
                        f"workers in {attempts} attempts: {type(last).__name__}: {last}") from last
 
@@ -597,11 +646,20 @@ def run_sweep(scenes: Sequence[Scene], store: str | Path, *, scheduler: str | No
             rep.worker_restarts = watch.restarts
     finally:
         bar.close()
+        interrupted = isinstance(sys.exc_info()[1], KeyboardInterrupt)
         pids = _worker_pids(own_cluster) if own_cluster is not None else []
         if own_client is not None:
-            own_client.close()
+            if interrupted:  # (the cluster may be half started: a failed close says nothing)
+                _quiet_teardown()
+                with contextlib.suppress(Exception):
+                    own_client.close(timeout=ABANDON_TIMEOUT_S)
+            else:
+                own_client.close()
         if own_cluster is not None:
-            own_cluster.close()
-            reap_children(pids)
+            if interrupted:
+                close_interrupted(own_cluster)
+            else:
+                own_cluster.close()
+                reap_children(pids)
     rep.wall_s = time.perf_counter() - t0
     return rep
