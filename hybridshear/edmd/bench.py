@@ -114,6 +114,20 @@ PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collisio
           "rebuild (advance, fold, relist)", "prefetch")
 
 
+@njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+                      pbuf, heap, hkey, hpos, cyc):
+    """Predict ``i``'s next event and update its heap slot, the two timed from ``start`` into
+    the prediction and heap phases of ``cyc``; returns the counter after both."""
+    K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
+    b = _cycles()
+    cyc[1] += b - start
+    heap_update(heap, hkey, hpos, i, ev_t[i])
+    c = _cycles()
+    cyc[2] += c - b
+    return c
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
@@ -148,12 +162,8 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 cnt[L.C_INVALID] += 1
                 b = _cycles()
                 cyc[0] += b - a
-                K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-                c = _cycles()
-                cyc[1] += c - b
-                heap_update(heap, hkey, hpos, i, ev_t[i])
-                d = _cycles()
-                cyc[2] += d - c
+                d = _timed_reschedule(i, t, b, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                                      fp, clk, pbuf, heap, hkey, hpos, cyc)
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
                                       nbr, nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
@@ -170,17 +180,10 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                        cnt, diag, fp, ip, clk)
             d = _cycles()
             cyc[3] += d - c
-            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-            e = _cycles()
-            cyc[1] += e - d
-            heap_update(heap, hkey, hpos, i, ev_t[i])
-            f = _cycles()
-            cyc[2] += f - e
-            K.predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-            g = _cycles()
-            cyc[1] += g - f
-            heap_update(heap, hkey, hpos, j, ev_t[j])
-            cyc[2] += _cycles() - g
+            f = _timed_reschedule(i, t, d, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                                  fp, clk, pbuf, heap, hkey, hpos, cyc)
+            _timed_reschedule(j, t, f, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                              fp, clk, pbuf, heap, hkey, hpos, cyc)
             if cnt[L.C_STATUS] != 0:
                 return K.LOOP_STOP
         else:
@@ -192,11 +195,8 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 return K.LOOP_LISTFULL
             c = _cycles()
             cyc[4] += c - b
-            K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-            d = _cycles()
-            cyc[1] += d - c
-            heap_update(heap, hkey, hpos, i, ev_t[i])
-            cyc[2] += _cycles() - d
+            _timed_reschedule(i, t, c, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                              fp, clk, pbuf, heap, hkey, hpos, cyc)
         h = _cycles()
         if far:
             K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
