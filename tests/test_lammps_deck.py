@@ -134,7 +134,7 @@ def test_driver_runs_its_deck_and_keeps_it(tmp_path):
 def test_deck_continuing_from_a_restart_copies_it(tmp_path):
     restart = tmp_path / "old" / "usf.restart"
     restart.parent.mkdir()
-    restart.write_bytes(b"not read when writing the deck")
+    restart.write_bytes(b"LammpS RestartT\0 rest not read when writing the deck")
     d = tmp_path / "cont"
     assert main(["lammps", "--write-deck", str(d), *FLAGS, "--restart", str(restart)]) == 0
     spec = json.loads((d / "deck.json").read_text())

@@ -171,12 +171,15 @@ def test_ladder_bad_stiffness_lists(items, tmp_path, capsys):
 def test_cli_unwritable_outputs_refused_before_running(tmp_path, capsys):
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
+    foreign = tmp_path / "plot.png"
+    foreign.write_bytes(b"\x89PNG\r\n\x1a\n not a restart file")
     tiny = ["--n-particles=32", "--equilibrate-strain=0.1", "--produce-strain=0.2",
             "--n-blocks=2", "--no-progress"]
     for argv, flag in (([f"--json={blocker}/r.json"], "json"), ([f"--json={tmp_path}"], "json"),
                        ([f"--dump={blocker}/t.dump"], "dump"), ([f"--workdir={blocker}"], "workdir"),
                        ([f"--workdir={blocker}/sub"], "workdir"),
-                       ([f"--restart={tmp_path}/none.restart"], "restart")):
+                       ([f"--restart={tmp_path}/none.restart"], "restart"),
+                       ([f"--restart={foreign}"], "restart"), ([f"--restart={tmp_path}"], "restart")):
         rc, lines, out = call(["lammps", *tiny, *argv], capsys)
         assert_refused(rc, lines, flag)
         assert not out  # refused before the run

@@ -191,7 +191,7 @@ def cmd_lammps(ns) -> int:
     ranks = _ranks(ns)
     if not ns.dump_strain > 0 or ns.dump_strain == float("inf"):
         raise _input_error(f"--dump-strain={ns.dump_strain!r} is invalid: allowed a number > 0")
-    if ns.restart and not Path(ns.restart).is_file():
+    if ns.restart and not _is_restart_file(Path(ns.restart)):
         raise _input_error(f"--restart={ns.restart!r} is invalid: allowed an existing LAMMPS "
                            "restart file (usf.restart in a --workdir)")
     if ns.write_deck:
@@ -203,6 +203,21 @@ def cmd_lammps(ns) -> int:
                     dump_strain=ns.dump_strain, progress=ns.progress,
                     restart_in=ns.restart)
     return _report(ns, doc)
+
+
+#: The first bytes of every binary LAMMPS restart file (``MAGIC_STRING`` of read_restart.cpp).
+RESTART_MAGIC = b"LammpS RestartT"
+
+
+def _is_restart_file(path: Path) -> bool:
+    """True when ``path`` is a regular file that starts as a binary LAMMPS restart file does."""
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as fh:
+            return fh.read(len(RESTART_MAGIC)) == RESTART_MAGIC
+    except OSError:
+        return False
 
 
 def _edmd_reference(base: LammpsScene, outdir: Path, progress: bool) -> dict:
