@@ -67,3 +67,37 @@ def test_stopping_the_resource_tracker_never_waits_for_ever():
         child.kill()
         child.wait()
         os.close(r)
+
+
+def _blocked(pid: int) -> int:
+    """The blocked-signal mask of a process (``SigBlk`` of /proc/PID/status)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigBlk:"):
+            return int(line.split()[1], 16)
+    raise AssertionError("no SigBlk line")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
+def test_cluster_workers_never_see_the_terminal_sigint():
+    """Ctrl-C at a terminal reaches the whole process group: a Dask worker still importing
+    printed its own KeyboardInterrupt traceback beside 'hybridshear sweep: interrupted' (seen with
+    SIGINT to the group 4.5–5.5 s after the start).  The workers of ``local_cluster`` start with
+    SIGINT blocked; the command's main thread does not (it handles the interrupt)."""
+    import signal
+
+    from distributed import Client
+
+    from hybridshear.sweep.runner import local_cluster
+    sigint = 1 << (signal.SIGINT - 1)
+    before = _blocked(os.getpid())
+    cluster = local_cluster(1)
+    try:
+        with Client(cluster) as client:
+            pids = list(client.run(os.getpid).values())
+        assert pids and all(_blocked(p) & sigint for p in pids)
+        main_mask = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+        assert signal.SIGINT not in main_mask
+        assert _blocked(os.getpid()) == before
+    finally:
+        cluster.close()

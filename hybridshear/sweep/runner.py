@@ -4,7 +4,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,12 +88,39 @@ def local_cluster(n_workers: int | None = None):
     import warnings
 
     from distributed import LocalCluster
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _sigint_blocked_for_children():
         # the scheduler's HTTP routes move off port 8787 when another cluster holds it
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         return LocalCluster(n_workers=default_workers() if n_workers is None else n_workers,
                             threads_per_worker=1,
                             processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+
+
+@contextlib.contextmanager
+def _sigint_blocked_for_children():
+    """Block SIGINT in this thread while a LocalCluster starts.
+
+    Ctrl-C at a terminal goes to the whole foreground process group, so a worker process still
+    importing (spawned by its nanny) printed a KeyboardInterrupt traceback of its own.  A blocked
+    signal mask is inherited by threads and kept across fork and exec: the cluster's event-loop
+    thread, and every worker process it spawns (then or later, on a restart), never see the
+    terminal's SIGINT; the sweep (main thread, unblocked again on exit) handles it and closes the
+    cluster, which ends its workers.  A SIGINT that arrives meanwhile stays pending and is
+    delivered here on exit.
+    """
+    if (not hasattr(signal, "pthread_sigmask")
+            or threading.current_thread() is not threading.main_thread()):
+        yield
+        return
+    from multiprocessing import resource_tracker
+    # started now, unblocked: its first start (by the first spawn) unblocks SIGINT in the
+    # spawning thread afterwards (multiprocessing.resource_tracker.ensure_running)
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 #: seconds between checks of the workers while waiting for results
