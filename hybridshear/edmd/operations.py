@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Iterator
 
+from hybridshear.edmd import modes
 from hybridshear.edmd.triggers import At, EveryCall, Periodic, Trigger
 from hybridshear.scene import SceneError
 
@@ -301,6 +302,43 @@ class Progress(Writer):
             self.bar.close()
 
 
+#: low-k mode samples per production block (:class:`ModeSamples`): 80 for the default 20
+#: blocks, 40 in the late half the homogeneity check judges
+SAMPLES_PER_BLOCK = 4
+
+
+class ModeSamples(Writer):
+    """The low-k Fourier amplitudes of the box (:func:`hybridshear.edmd.modes.amplitudes`)
+    ``per_block`` times per production block, evenly in collisions from the end of the
+    equilibration (the last of each block at the block's end), appended to
+    ``sim.mode_series`` (one list per amplitude, plus ``collisions_per_particle`` and
+    ``strain``).  Reads the state only (a snapshot), so the trajectory is unchanged."""
+
+    def __init__(self, per_block: int = SAMPLES_PER_BLOCK) -> None:
+        super().__init__(EveryCall())
+        self.per_block = int(per_block)
+
+    def attach(self, sim: "Simulation") -> None:
+        sc = sim.scene
+        period = sc.produce / (sc.n_blocks * self.per_block)
+        self.trigger = Periodic(collisions=period, start=sim.plan.equilibrate)
+        self.trigger.attach(sim)
+        sim.mode_series.setdefault("samples_per_block", self.per_block)
+
+    def act(self, sim: "Simulation") -> None:
+        if sim.collisions <= sim.plan.equilibrate:
+            return
+        snap = sim.snapshot()
+        a = modes.amplitudes(snap["position"], snap["velocity"], float(sim.box[1]),
+                             sim.scene.shear_rate, snap["le_offset"])
+        ser = sim.mode_series
+        n = sim.scene.n_particles
+        ser.setdefault("collisions_per_particle", []).append(2.0 * sim.collisions / n)
+        ser.setdefault("strain", []).append(sim.time * (sim.scene.shear_rate or 1.0))
+        for k, v in a.items():
+            ser.setdefault(k, []).append(v)
+
+
 class Operations:
     """The operations attached to a simulation, by kind (as HOOMD's ``sim.operations``)."""
 
@@ -413,5 +451,5 @@ def deferred_signals() -> Iterator[None]:
 
 
 __all__ = ["Trigger", "Periodic", "At", "EveryCall", "Operation", "Updater", "Writer", "Stop",
-           "StopAfter", "FrameCap", "Production", "H5MDFrames", "Checkpoint", "Progress",
+           "StopAfter", "FrameCap", "Production", "ModeSamples", "H5MDFrames", "Checkpoint", "Progress",
            "Operations", "Interrupted", "interrupt_signals", "check_interrupt", "ordered"]

@@ -391,6 +391,9 @@ class Simulation:
         self._event_step = EVENT_STEP[0]
         self._cost_mark: tuple[float, float] | None = None
         self._mark = (self.collisions, self.time)  # last point known free of collapse
+        #: the low-k mode samples of the production run (:class:`~hybridshear.edmd.operations.
+        #: ModeSamples`), kept by checkpoints
+        self.mode_series: dict[str, Any] = getattr(self, "mode_series", {})
 
     @property
     def driven(self) -> bool:
@@ -718,21 +721,23 @@ class Simulation:
             if checkpoint is not None or h5md is not None or stop_after is not None:
                 raise SceneError(f"{what} is invalid with checkpoints, H5MD frames or "
                                  "stop_after: allowed only a plain run of this scene")
+            operations = [ops.ModeSamples(), *operations]
             if self.driven:
                 from hybridshear.edmd.drive import DrivenRun
                 self.drive_run = DrivenRun(self)
-                return self.drive_run.run(progress, operations)
+                return self._with_modes(self.drive_run.run(progress, operations))
             from hybridshear.edmd.cooling import RESCALE_INTERVAL, CoolingRun
             need = 2 * self.scene.n_blocks * RESCALE_INTERVAL  # two stretches per block
             if self.scene.produce < need:
                 raise SceneError(f"produce={self.scene.produce:g} is invalid for {what} with "
                                  f"n_blocks={self.scene.n_blocks}: allowed produce >= {need:g}")
             self.cooling_run = CoolingRun(self)
-            return self.cooling_run.run(progress, operations)
+            return self._with_modes(self.cooling_run.run(progress, operations))
         problem = steady_state_problem(self.scene)
         if problem and not allow_unsteady:
             raise SceneError(problem)
-        built: list[ops.Operation] = [ops.Production(), ops.Progress(progress)]
+        built: list[ops.Operation] = [ops.Production(), ops.Progress(progress),
+                                      ops.ModeSamples()]
         if h5md is not None:
             saved = self.outputs.get("h5md")
             if self.frames_written > 0 and saved is not None and \
@@ -749,6 +754,13 @@ class Simulation:
             built.append(ops.StopAfter(stop_after))
         self.execute([*built, *operations])
         return self.result()
+
+    def _with_modes(self, doc: dict[str, Any]) -> dict[str, Any]:
+        """A protocol's document with the mode samples in its diagnostics, judged again."""
+        if self.mode_series.get("T"):
+            doc.setdefault("diagnostics", {})["modes"] = self.mode_series
+            finish(doc)
+        return doc
 
     # ---------------------------------------------------------------------- results --
     @property
@@ -843,6 +855,8 @@ class Simulation:
         if len(self.blocks) >= 2:  # per-block series for the steady-state checks
             per = [block_values(b, **self._obs_kw) for b in self.blocks]
             diag["blocks"] = {k: [float(p[k]) for p in per] for k in ("T", "shear_stress")}
+        if self.mode_series.get("T"):   # the low-k mode samples, for the homogeneity check
+            diag["modes"] = self.mode_series
         return finish(make_result("edmd", self.scene.to_dict(), obs, err, diag, cost,
                                   status=status, reason=reason, started=self.started))
 
@@ -891,6 +905,7 @@ class Simulation:
         header = {"scene": self.scene.to_dict(), "block_start": self.block_start,
                   "frames_written": self.frames_written, "wall": self.wall, "cpu": self.cpu,
                   "started": self.started, "box": self.box.tolist(),
+                  "mode_series": self.mode_series,
                   "plan": {"equilibrate": self.plan.equilibrate, "blocks": self.plan.blocks},
                   "outputs": {k: (str(v) if isinstance(v, Path) else v)
                               for k, v in self.outputs.items()}}
@@ -978,6 +993,8 @@ class Simulation:
             self.wall = float(header["wall"])
             self.cpu = float(header["cpu"])
             self.started = float(header["started"])
+            ms = header.get("mode_series")   # (absent from checkpoints of earlier versions)
+            self.mode_series = dict(ms) if isinstance(ms, dict) else {}
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"checkpoint {path}: incomplete ({type(exc).__name__}: {exc})"
                                   ) from None

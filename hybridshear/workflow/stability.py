@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from hybridshear.edmd import modes
 from hybridshear.edmd.scene import EDMDScene
 from hybridshear.theory import eta0, eta_ns_star, number_density
 from hybridshear.theory.stability import critical_size
@@ -24,22 +25,10 @@ def box_length(n: int, phi: float) -> float:
 
 
 def amplitudes(snap: dict, box: float, gdot: float) -> dict[str, float]:
-    """Low-k amplitudes of one snapshot (module docstring), plus T."""
-    pos, vel = snap["position"], snap["velocity"].copy()
-    n = len(pos)
-    vel[:, 0] -= gdot * (pos[:, 1] - 0.5 * box)
-    vel -= vel.mean(axis=0)
-    c2 = np.einsum("ij,ij->i", vel, vel)
-    T = float(c2.mean() / 3.0)
-    out = {"T": T}
-    for d, ax in (("y", 1), ("z", 2)):
-        for m in (1, 2):
-            ph = np.exp(2j * math.pi * m * pos[:, ax] / box)
-            out[f"S{m}{d}"] = float(n * abs(ph.mean()) ** 2)
-            for i, comp in enumerate("xyz"):
-                out[f"V{m}{d}{comp}"] = float(n * abs((vel[:, i] * ph).mean()) ** 2 / T)
-            out[f"Th{m}{d}"] = float(n * abs(((c2 / 3.0 - T) * ph).mean()) ** 2 / T ** 2)
-    return out
+    """Low-k amplitudes of one snapshot along y and z, plus T
+    (:func:`hybridshear.edmd.modes.amplitudes`, the same definitions every EDMD run records)."""
+    a = modes.amplitudes(snap["position"], snap["velocity"], box, gdot, directions="yz")
+    return {k: a[k] for k in ["T"] + modes.amplitude_names("yz")}
 
 
 def run_box(alpha: float, phi: float, n: int, strain: float, seed: int) -> dict:
