@@ -17,6 +17,7 @@ at the quantile of the check's null distribution for the false-alarm probability
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Iterable, Mapping
 
@@ -102,6 +103,17 @@ MAX_BOX_OVER_CRITICAL = 1.0
 #: DSMC: largest time step in mean free times (speed_accuracy at φ = 0.3: δt = 0.3 puts −P_xy
 #: +3.1 % (4.5 σ) and T +1.5 % (2.9 σ) off EDMD; δt ≤ 0.1 within 1.1 σ)
 MAX_DSMC_DT = 0.1
+#: homogeneity: the late window, the last fraction of the production mode samples
+#: (``diagnostics.modes``, :mod:`hybridshear.edmd.modes`) whose means are judged
+HOMOGENEITY_LATE = 0.5
+#: homogeneity: fewest late samples to judge (a Gamma bound from fewer says little)
+HOMOGENEITY_MIN_SAMPLES = 8
+#: homogeneity: how far the low-k modes of a *dissipative* homogeneous fluid (sheared, cooling)
+#: may exceed the equilibrium level before the box counts as inhomogeneous.  Inelastic fluids
+#: have long-range correlations (their fluctuations are not in equilibrium), so their low-k
+#: structure factors are enhanced without any instability; elastic runs get 1 (equilibrium is
+#: exact there).  See THRESHOLDS["homogeneity"] for how it was measured.
+HOMOGENEITY_ALLOWANCE = 3.0
 
 
 def _z2(dof: float) -> float:
@@ -170,6 +182,19 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                         "per-block D of the MSD"),
     "lambda_window": ("every replica has ≥ n_blocks rows at λ/l0 ≤ lambda_window",
                       "definition: one row per block at least, so the window error exists"),
+    "homogeneity": ("late mean/homogeneous level ≤ R·Γ⁻¹(1−α/M; n_eff)/n_eff for every judged "
+                    "low-k amplitude",
+                    "statistical × physical: a homogeneous fluid's amplitude is exponential per "
+                    "sample, so the mean of n_eff independent samples (n over the series' "
+                    "statistical inefficiency) is Gamma(n_eff) around its level; α = 1e-3 "
+                    "split over the M judged amplitudes (Bonferroni). Levels: S(k) of hard "
+                    "spheres (Percus–Yevick shape, Carnahan–Starling S(0)) for the density, the "
+                    "measured self parts for velocity and temperature (exact at equilibrium). R = 1 "
+                    f"for elastic runs, R = {HOMOGENEITY_ALLOWANCE:g} for dissipative ones "
+                    "(their long-range correlations: measured on boxes below 0.85 of the "
+                    "critical size, see homogeneity()). Sheared runs: u_x modes along y and z "
+                    "(lift-up streaks, ∝ (γ̇/νk²)², no O(1) level) and the advected k_x ≠ 0 "
+                    "modes are recorded, not judged"),
 }
 
 
@@ -515,11 +540,12 @@ def box_stability(doc: Mapping) -> Check:
 
 
 def homogeneous_shear(doc: Mapping) -> list[Check]:
-    """The fitted du_x/dy is the imposed γ̇, u_x(y) is a straight line, and the box is below the
-    critical size of uniform shear flow (:func:`box_stability`)."""
+    """The fitted du_x/dy is the imposed γ̇, u_x(y) is a straight line, the box is below the
+    critical size of uniform shear flow (:func:`box_stability`), and its low-k modes are those
+    of a homogeneous fluid (:func:`homogeneity`, sheared or not)."""
     if not _sheared(doc):
         return [skipped("shear_rate_fit", "not sheared"), skipped("profile_linearity", "not sheared"),
-                box_stability(doc)]
+                box_stability(doc), homogeneity(doc)]
     obs, err = doc.get("observables") or {}, doc.get("errors") or {}
     gamma = _num(doc["scene"], "shear_rate")
     out = []
@@ -538,12 +564,12 @@ def homogeneous_shear(doc: Mapping) -> list[Check]:
     u = _floats(prof.get("u_x", [])) if prof else None
     if y is None or u is None or y.size < 3 or y.size != u.size:
         out.append(skipped("profile_linearity", "no u_x(y) profile in the document"))
-        return out + [box_stability(doc)]
+        return out + [box_stability(doc), homogeneity(doc)]
     empty = int(np.sum(~np.isfinite(u)))
     if empty:   # no particle ever in these y bins: layered, not a homogeneous fluid
         out.append(check("profile_linearity", empty, 0, False,
                          f"{empty} of {u.size} y bins never visited: layered structure"))
-        return out + [box_stability(doc)]
+        return out + [box_stability(doc), homogeneity(doc)]
     ly = float(y[-1] + y[0])        # bin centres at (i + 1/2) L_y / n_bins
     b = np.polyfit(y, u, 1)
     res = np.abs(u - np.polyval(b, y)) / (gamma * ly)
@@ -564,7 +590,162 @@ def homogeneous_shear(doc: Mapping) -> list[Check]:
     out.append(check("profile_linearity", dev, MAX_PROFILE_DEVIATION, bad == 0,
                      f"u_x(y) departs from a straight line by at most {100 * dev:.2g} % of γ̇ L_y"
                      f" (bound {100 * MAX_PROFILE_DEVIATION:.2g} %){note}"))
-    return out + [box_stability(doc)]
+    return out + [box_stability(doc), homogeneity(doc)]
+
+
+@functools.lru_cache(maxsize=None)
+def _gauss_legendre(n: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(n)
+
+
+@functools.lru_cache(maxsize=4096)
+def structure_factor(k: float, phi: float) -> float:
+    """S(k) of the hard-sphere fluid (d = 1): the Percus–Yevick direct correlation function
+    (Wertheim 1963, Thiele 1963), rescaled so that S(0) is Carnahan–Starling's
+    (1 − φ)⁴/(1 + 4φ + 4φ² − 4φ³ + φ⁴) (PY's compressibility route is 4 % lower at φ = 0.3)."""
+    if phi <= 0.0:
+        return 1.0
+    l1 = (1.0 + 2.0 * phi) ** 2 / (1.0 - phi) ** 4
+    l2 = -(1.0 + 0.5 * phi) ** 2 / (1.0 - phi) ** 4
+    x, w = _gauss_legendre()
+    r = 0.5 * (x + 1.0)
+    c = -l1 - 6.0 * phi * l2 * r - 0.5 * phi * l1 * r ** 3
+    rho = 6.0 * phi / math.pi
+
+    def s_py(q: float) -> float:
+        kern = r * r if q == 0.0 else r * np.sin(q * r) / q
+        ck = 4.0 * math.pi * 0.5 * float(np.sum(w * c * kern))
+        return 1.0 / (1.0 - rho * ck)
+    cs0 = (1.0 - phi) ** 4 / (1.0 + 4.0 * phi + 4.0 * phi ** 2 - 4.0 * phi ** 3 + phi ** 4)
+    return s_py(float(k)) * cs0 / s_py(0.0)
+
+
+def homogeneity_levels(series: Mapping, phi: float, box: float, sheared: bool,
+                       late: np.ndarray) -> dict[str, float]:
+    """The homogeneous level of each judged amplitude of a mode series (see
+    :func:`homogeneity`): S(k) for the density, the late mean of the self parts otherwise."""
+    out: dict[str, float] = {}
+    dirs = "yz" if sheared else "yzx"
+    for d in dirs:
+        for m in (1, 2):
+            if f"S{m}{d}" not in series:
+                continue
+            if d == "x":
+                kx = _floats(series.get(f"kx{m}", []))
+                k = float(np.mean(kx[late])) if kx is not None and kx.size == late.size \
+                    else 2.0 * math.pi * m / box
+            else:
+                k = 2.0 * math.pi * m / box
+            out[f"S{m}{d}"] = structure_factor(k, phi)
+            for a in "xyz":
+                if sheared and a == "x":
+                    continue   # lift-up streaks: no O(1) homogeneous level
+                v = _floats(series.get(f"Vself_{a}", []))
+                if v is not None and v.size == late.size:
+                    out[f"V{m}{d}{a}"] = float(np.mean(v[late]))
+            th = _floats(series.get("Thself", []))
+            if th is not None and th.size == late.size:
+                out[f"Th{m}{d}"] = float(np.mean(th[late]))
+    return out
+
+
+def homogeneity_of(series: Mapping, phi: float, box: float, sheared: bool, dissipative: bool,
+                   late_fraction: float = HOMOGENEITY_LATE) -> dict[str, Any]:
+    """Judge a mode series (:mod:`hybridshear.edmd.modes`): per amplitude the late mean over
+    its homogeneous level (``ratio``), the bound and the effective sample count.
+
+    Returns a dict with ``amplitudes`` (name → {mean, level, ratio, n_eff, bound}), ``worst``
+    (the name with the largest ratio/bound), ``passed``, ``n_late`` and ``allowance``; ``passed``
+    None (with ``why``) when the series is too short or lacks the self parts.
+    """
+    from scipy.stats import gamma
+    t = _floats(series.get("T", []))
+    if t is None or t.size == 0:
+        return {"passed": None, "why": "no mode samples"}
+    n = t.size
+    late = np.zeros(n, bool)
+    late[int(math.floor((1.0 - late_fraction) * n)):] = True
+    nl = int(late.sum())
+    if nl < HOMOGENEITY_MIN_SAMPLES:
+        return {"passed": None, "why": f"{nl} late mode samples: at least "
+                                       f"{HOMOGENEITY_MIN_SAMPLES} needed"}
+    levels = homogeneity_levels(series, phi, box, sheared, late)
+    if not any(k.startswith("Th") for k in levels):
+        return {"passed": None, "why": "the mode series has no self parts (Thself, Vself_*)"}
+    allowance = HOMOGENEITY_ALLOWANCE if dissipative else 1.0
+    amps: dict[str, dict[str, float]] = {}
+    for k, level in levels.items():
+        y = _floats(series.get(k, []))
+        if y is None or y.size != n or not np.all(np.isfinite(y[late])):
+            continue
+        yl = y[late]
+        g = stats.statistical_inefficiency(yl) if np.ptp(yl) > 0 else 1.0
+        neff = max(1.0, nl / max(1.0, g))
+        amps[k] = {"mean": float(yl.mean()), "level": level,
+                   "ratio": float(yl.mean() / level) if level > 0 else math.inf,
+                   "n_eff": neff}
+    m = len(amps)
+    neff = np.array([a["n_eff"] for a in amps.values()])
+    q = gamma.ppf(1.0 - ALPHA / m, neff) / neff
+    for a, qi in zip(amps.values(), q):
+        a["bound"] = allowance * float(qi)
+    worst = max(amps, key=lambda k: amps[k]["ratio"] / amps[k]["bound"])
+    return {"amplitudes": amps, "worst": worst, "n_late": nl, "allowance": allowance,
+            "passed": all(a["ratio"] <= a["bound"] for a in amps.values())}
+
+
+def homogeneity(doc: Mapping) -> Check:
+    """No low-k density, velocity or temperature modulation beyond that of a homogeneous fluid.
+
+    Reads the mode samples of the production run (``diagnostics.modes``,
+    :mod:`hybridshear.edmd.modes`: four per block) and judges the late half
+    (:data:`HOMOGENEITY_LATE`): for every judged amplitude (modes m = 1, 2 along y and z, and
+    along x without shear; velocity components x, y, z, but not u_x along y or z under shear:
+    the lift-up streaks of a stable sheared fluid grow like (γ̇/νk²)² with the box) the late
+    mean over its homogeneous level — the hard-sphere S(k) (:func:`structure_factor`) for the
+    density, the measured self part (⟨c_a²⟩/T, ⟨(c²/3 − T)²⟩/T²) for velocity and temperature.
+    Under homogeneity each sample is exponential about that level (times the fluid's own
+    enhancement, ≤ :data:`HOMOGENEITY_ALLOWANCE` for dissipative fluids, 1 at equilibrium), so
+    the mean of n_eff independent samples stays below R·Γ⁻¹(1 − α/M; n_eff)/n_eff with
+    probability 1 − α/M per amplitude, 1 − α per run.
+
+    Why R = 3 for dissipative runs: see :data:`THRESHOLDS` and docs/howto.md.  Skipped for a
+    document without mode samples (stores written before they were recorded), with too few
+    late samples, or for soft spheres and DSMC (no samples).
+    """
+    name = "homogeneity"
+    g = doc.get("diagnostics") or {}
+    ser = g.get("modes") if isinstance(g, Mapping) else None
+    if not isinstance(ser, Mapping) or not ser.get("T"):
+        return skipped(name, "no low-k mode samples in the document (diagnostics.modes: runs "
+                             "before they were recorded, or a method that does not record them)")
+    sc = doc.get("scene") or {}
+    phi, n = _num(sc, "phi"), _num(sc, "n_particles")
+    box = g.get("box")
+    if isinstance(box, (list, tuple)) and box and isinstance(box[1], (int, float)):
+        side = float(box[1])
+    elif phi and n:
+        side = (n * math.pi / (6.0 * phi)) ** (1.0 / 3.0)
+    else:
+        return skipped(name, "no box, phi or n_particles in the document")
+    e_n, e_t = _num(sc, "e_n"), _num(sc, "e_t")
+    dissipative = not (e_n == 1.0 and e_t in (None, -1.0, 1.0))
+    r = homogeneity_of(ser, float(phi or 0.0), side, _sheared(doc), dissipative)
+    if r["passed"] is None:
+        return skipped(name, r["why"])
+    w = r["worst"]
+    a = r["amplitudes"][w]
+    top = sorted(r["amplitudes"].items(), key=lambda kv: -kv[1]["ratio"])[:3]
+    why = (f"{len(r['amplitudes'])} low-k amplitudes over the last {r['n_late']} samples; "
+           f"worst {w}: late mean {a['mean']:.3g} = {a['ratio']:.3g} × its homogeneous level "
+           f"{a['level']:.3g} (bound {a['bound']:.3g} for n_eff {a['n_eff']:.0f}, allowance "
+           f"{r['allowance']:g}); largest ratios "
+           + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in top))
+    if not r["passed"]:
+        why += ": the box is not homogeneous (a density, velocity or temperature modulation " \
+               "along " + {"x": "x", "y": "the gradient y", "z": "the vorticity z"}[w[-1] if
+                                                                        w[0] != "V" else w[2]] + ")"
+    return check(name, a["ratio"], a["bound"], r["passed"], why)
 
 
 def collapse_guard(doc: Mapping) -> Check:

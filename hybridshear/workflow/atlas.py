@@ -385,8 +385,9 @@ def _round_up(x: float, lo: float, cap: float) -> float:
     return float(min(cap, math.ceil(x / digits) * digits))
 
 
-#: checks whose failure says a run is not a uniform shear flow (bands, a bent u_x profile)
-UNIFORM_FLOW_CHECKS = ("shear_rate_fit", "profile_linearity")
+#: checks whose failure says a run is not a uniform shear flow (bands, a bent u_x profile, low-k
+#: density, velocity or temperature modulations beyond those of a homogeneous fluid)
+UNIFORM_FLOW_CHECKS = ("shear_rate_fit", "profile_linearity", "homogeneity")
 
 
 def uniform_flow(doc: dict) -> bool:
@@ -442,15 +443,65 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
     return chain, None, True
 
 
+def _longest(sc: AtlasScene, n: int, d: Design, led: Ledger) -> dict | None:
+    """The longest usable finished run (pilot or production) of one reference size."""
+    docs = [x for x in (led.get(s) for s in reference_chain(sc, n, d, led)[0]) if usable(x)]
+    return max(docs, key=lambda x: float(x["scene"]["produce"])) if docs else None
+
+
+def inhomogeneous(doc: dict | None) -> str | None:
+    """Why a reference run is not a homogeneous box (its failed ``homogeneity`` check), or None
+    (passed, or skipped: documents written before the mode samples were recorded)."""
+    for c in (doc or {}).get("checks", []):
+        if c.get("name") == "homogeneity" and c.get("passed") is False:
+            return str(c.get("why") or "homogeneity failed")
+    return None
+
+
+def size_plan(sc: AtlasScene, d: Design, led: Ledger) -> tuple[tuple[int, ...], dict[int, str]]:
+    """(the reference sizes in use, the dropped ones with the reason) of ``sc``.
+
+    Starts from :func:`reference_sizes`; a size whose longest run fails the ``homogeneity``
+    check (:func:`inhomogeneous`) is dropped from the extrapolation, and while fewer than
+    ``d.n_sizes`` remain, the next smaller FCC size below the dropped one that is not yet used
+    (at least the smallest disordered N, inside the box limit) is planned instead.  A size is
+    never dropped for lying off the 1/N line, nor for a failure of another check."""
+    sizes = list(reference_sizes(sc, d))
+    dropped: dict[int, str] = {}
+    floor = smallest_disordered_n(sc.phi, sc.e_n)
+    changed = True
+    while changed:
+        changed = False
+        for n in sorted(sizes):
+            why = inhomogeneous(_longest(sc, n, d, led))
+            if why is None:
+                continue
+            sizes.remove(n)
+            dropped[n] = why
+            changed = True
+            if len(sizes) < d.n_sizes:
+                spare = [m for m in FCC if floor <= m < n and m not in sizes
+                         and m not in dropped]
+                if spare:
+                    sizes.append(max(spare))
+            break
+    return tuple(sorted(sizes)), dropped
+
+
+def all_reference_sizes(sc: AtlasScene, d: Design, led: Ledger) -> tuple[int, ...]:
+    """Every size the reference of ``sc`` has run or plans: in use and dropped."""
+    used, dropped = size_plan(sc, d, led)
+    return tuple(sorted(set(used) | set(dropped)))
+
+
 def reference_docs(sc: AtlasScene, d: Design, led: Ledger) -> dict[int, dict]:
-    """Per reference size the longest usable finished run (pilot or production)."""
+    """Per reference size in use (:func:`size_plan`) the longest usable finished run (pilot or
+    production)."""
     out = {}
-    for n in reference_sizes(sc, d):
-        chain, _, _ = reference_chain(sc, n, d, led)
-        docs = [led.get(s) for s in chain]
-        docs = [x for x in docs if usable(x)]
-        if docs:
-            out[n] = max(docs, key=lambda x: float(x["scene"]["produce"]))
+    for n in size_plan(sc, d, led)[0]:
+        doc = _longest(sc, n, d, led)
+        if doc is not None:
+            out[n] = doc
     return out
 
 
@@ -481,7 +532,7 @@ def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
     if not sizes:
         return 0.0
     pilot = None
-    for n in sizes:
+    for n in (sizes[0],) + tuple(m for m in size_plan(sc, d, led)[0] if m != sizes[0]):
         chain, nxt, done = reference_chain(sc, n, d, led)
         if n == sizes[0]:
             if not chain or led.get(chain[0]) is None:
@@ -527,7 +578,7 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
         s = theory_scene(sc)
         if led.get(s) is None:
             out["theory"].append(Task("theory", s, f"{sc.name} theory", ()))
-    for n in reference_sizes(sc, d):
+    for n in sorted(set(reference_sizes(sc, d)[:1]) | set(size_plan(sc, d, led)[0])):
         chain, nxt, done = reference_chain(sc, n, d, led)
         if nxt is None:
             continue
@@ -751,7 +802,8 @@ def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any
     if not docs:
         return {}
     ns = sorted(docs)
-    cpu = sum(float(x["cost"].get("cpu_s") or 0.0) for n in reference_sizes(sc, d)
+    used, dropped = size_plan(sc, d, led)
+    cpu = sum(float(x["cost"].get("cpu_s") or 0.0) for n in sorted(set(used) | set(dropped))
               for x in (led.get(s) for s in reference_chain(sc, n, d, led)[0]) if x)
     warn = sorted({c["name"] for n in ns for c in docs[n].get("checks", [])
                    if c.get("passed") is False})
@@ -767,7 +819,9 @@ def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any
                                                         for i in keep],
                    size_values=[vs[i][0] for i in keep], size_errors=[vs[i][1] for i in keep],
                    n_sizes=len(keep), cpu_s=cpu, failed_checks=warn,
-                   planned_sizes=reference_sizes(sc, d))
+                   planned_sizes=used,
+                   dropped_sizes=" | ".join(f"N={n} not homogeneous ({why.split('; largest')[0]})"
+                                            for n, why in sorted(dropped.items())))
         fit["rel_error"] = abs(fit["error"] / fit["value"]) if fit["value"] else math.nan
         fit["fit_p"] = fit_p(fit)
         fit["converged"] = bool(len(keep) >= min(3, d.n_sizes) and fit["rel_error"] <= d.target
@@ -778,7 +832,8 @@ def reference(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, dict[str, Any
 
 REFERENCE_COLUMNS = ("phi", "e_n", "e_t", "observable", "value", "error", "rel_error", "n_sizes",
                      "converged", "sizes", "produce", "size_values", "size_errors", "slope",
-                     "chi2", "dof", "fit_p", "cpu_s", "failed_checks", "planned_sizes")
+                     "chi2", "dof", "fit_p", "cpu_s", "failed_checks", "planned_sizes",
+                     "dropped_sizes")
 
 
 def reference_rows(d: Design, led: Ledger) -> list[dict[str, Any]]:
@@ -829,7 +884,7 @@ def scene_points(sc: AtlasScene, d: Design, led: Ledger) -> list[tuple[str, str,
         doc = led.get(theory_scene(sc))
         if doc:
             out.append(("theory", _LABEL["theory"]({}), doc, False))
-    for n in reference_sizes(sc, d):
+    for n in sorted(set(reference_sizes(sc, d)) | set(all_reference_sizes(sc, d, led))):
         for s in reference_chain(sc, n, d, led)[0]:
             doc = led.get(s)
             if doc:

@@ -39,6 +39,9 @@ def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict,
     why = []
     if full and err > target * (1 + 1e-9):
         why.append(f"±{100 * err:.2g} %, above the {100 * target:g} % target")
+    dropped = next((r.get("dropped_sizes") for r in ref.values() if r.get("dropped_sizes")), "")
+    if dropped:   # sizes left out of the extrapolation by the homogeneity check
+        why.append(dropped)
     if off_line:
         why.append("sizes off the 1/N line in " + ", ".join(
             f"{k} (χ² {ref[k]['chi2']:.3g})" for k in off_line))
