@@ -261,3 +261,49 @@ def test_a_reference_off_its_one_over_n_line_judges_no_setting():
     bad = scene_summary(sc, rows, ref, 0.002)
     assert not bad["reference"] and not bad["best_1_judged"] and bad["best_1"] is None
     assert "T (χ² 308)" in bad["reference_why"] and "target" not in bad["reference_why"]
+
+
+# ---------------------------------------------------------------- homogeneity of the sizes ---
+class _SizeLedger:
+    """Every reference run exists, precise (no further rounds); runs of the sizes in ``bad``
+    fail the check ``check``."""
+
+    def __init__(self, bad=(), check="homogeneity"):
+        self.bad, self.check = set(bad), check
+
+    def get(self, s):
+        n = s.get("n_particles", 1)
+        obs = {"T": 0.53 + 5.0 / n, "pressure": 1.0, "shear_stress": 0.2, "nu": 3.0}
+        fail = n in self.bad
+        return {"scene": dict(s), "status": "warning" if fail else "ok", "observables": obs,
+                "errors": {k: 1e-6 * v for k, v in obs.items()}, "cost": {"cpu_s": 1.0},
+                "checks": [{"name": self.check, "passed": not fail,
+                            "why": f"worst Th2y: late mean 5 = 6 × its level; largest ratios"}]}
+
+
+def test_an_inhomogeneous_reference_size_is_replaced_by_the_next_smaller_fcc_size():
+    sc, d = atlas.AtlasScene(0.2, 0.7), atlas.FULL
+    assert atlas.reference_sizes(sc, d) == (500, 1372, 4000)
+    assert atlas.size_plan(sc, d, _SizeLedger()) == ((500, 1372, 4000), {})
+    used, dropped = atlas.size_plan(sc, d, _SizeLedger({4000}))
+    assert used == (500, 1372, 2916) and list(dropped) == [4000]
+    used, dropped = atlas.size_plan(sc, d, _SizeLedger({4000, 2916}))
+    assert used == (500, 1372, 2048) and sorted(dropped) == [2916, 4000]
+    ref = atlas.reference(sc, d, _SizeLedger({4000}))
+    assert ref["T"]["sizes"] == [500, 1372, 2916]
+    assert "N=4000 not homogeneous (worst Th2y" in ref["T"]["dropped_sizes"]
+    # the replacement size is planned as a reference task while it has not run
+    assert not atlas.scene_tasks(sc, d, _SizeLedger({4000}))["reference"]
+    led = _SizeLedger({4000})
+    led.get = lambda s, g=led.get: None if s.get("n_particles") == 2916 else g(s)
+    assert [t.scene["n_particles"] for t in atlas.scene_tasks(sc, d, led)["reference"]] == [2916]
+
+
+def test_a_size_is_never_dropped_for_another_check_or_an_old_document():
+    sc, d = atlas.AtlasScene(0.2, 0.7), atlas.FULL
+    assert atlas.size_plan(sc, d, _SizeLedger({4000}, check="shear_rate_fit"))[0] == \
+        (500, 1372, 4000)
+    old = _SizeLedger()
+    old.get = lambda s, g=old.get: dict(g(s), checks=[])   # written before the mode samples
+    assert atlas.size_plan(sc, d, old) == ((500, 1372, 4000), {})
+    assert atlas.inhomogeneous({"checks": [{"name": "homogeneity", "passed": None}]}) is None

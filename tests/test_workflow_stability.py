@@ -104,3 +104,31 @@ def test_workflows_run_quick_and_resume(tmp_path):
     with open(tmp_path / "stability" / "critical.csv") as fh:
         crit = list(csv.DictReader(fh))
     assert len(crit) == 12
+
+
+def test_every_box_the_map_calls_broken_fails_the_per_run_homogeneity_check():
+    """THRESHOLD (bands) and checks.homogeneity agree: an amplitude at the map's threshold is
+    beyond the check's bound for ≥ 10 independent late samples, with the self parts the sheared
+    granular boxes have (Θ self ≈ 0.8, measured)."""
+    from hybridshear import checks
+    wf = _workflow("stability")
+    rng = np.random.default_rng(9)
+    n = 20   # late samples: 10 of them in the check's late half
+    ser = {"strain": list(range(n)), "T": [1.0] * n, "Thself": [0.8] * n,
+           **{f"Vself_{a}": [1.0] * n for a in "xyz"}}
+    for k in ("S1y", "S2y", "S1z", "S2z"):
+        ser[k] = list(0.2 * rng.exponential(size=n))
+    for k in ("Th1y", "Th2y", "Th1z", "Th2z"):
+        ser[k] = list(0.8 * rng.exponential(size=n))
+    for m in "12":
+        for d in "yz":
+            for c in "xyz":
+                ser[f"V{m}{d}{c}"] = list(rng.exponential(size=n))
+    assert checks.homogeneity_of(ser, 0.2, 21.9, True, True)["passed"] is True
+    ser["Th1z"] = list(1.05 * wf.THRESHOLD * (1.0 + 0.02 * rng.normal(size=n)))
+    r = checks.homogeneity_of(ser, 0.2, 21.9, True, True)
+    assert r["passed"] is False and r["worst"] == "Th1z"
+    doc = {"alpha": 0.7, "phi": 0.2, "N": 4000, "L": 21.9, "status": "ok", "series": ser,
+           "cpu_s": 0.0}
+    s = wf.summary(doc)
+    assert s["homogeneity"] == "inhomogeneous" and s["verdict"] == "broken"

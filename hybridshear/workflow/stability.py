@@ -15,6 +15,11 @@ from hybridshear.theory.stability import critical_size
 
 ALPHAS = (0.9, 0.8, 0.7)
 PHIS = (0.05, 0.1, 0.2, 0.3)
+#: a box is *broken* (banded: the linear instability whose critical size the map measures) when
+#: the late mean of S_1 or Θ_1 along y or z exceeds this.  Every such box also fails the per-run
+#: check :func:`hybridshear.checks.homogeneity`, whose bound for a dissipative box is at most
+#: HOMOGENEITY_ALLOWANCE × the Gamma quantile × a level ≤ 1 (< 10 for ≥ 10 independent late
+#: samples); the check in addition fails near-critical and slowly forming inhomogeneous states
 THRESHOLD = 10.0
 LATE = 0.4
 SIZES = (1372, 4000, 16384, 32000)
@@ -42,7 +47,8 @@ def run_box(alpha: float, phi: float, n: int, strain: float, seed: int) -> dict:
     series: dict[str, list] = {"strain": [], "collisions_per_particle": []}
     while sim.time < strain and sim.status == "ok":
         sim.advance_collisions(max(1, n // 2))
-        a = amplitudes(sim.snapshot(), L, 1.0)
+        snap = sim.snapshot()   # with the self parts, for the homogeneity check (summary)
+        a = modes.amplitudes(snap["position"], snap["velocity"], L, 1.0, directions="yz")
         series["strain"].append(float(sim.time))
         series["collisions_per_particle"].append(2.0 * sim.collisions / n)
         for k, v in a.items():
@@ -64,7 +70,7 @@ def summary(doc: dict) -> dict:
         out["verdict"] = "too short"
         return out
     for k in s:
-        if k[0] in "SVT" and k != "T":
+        if k[0] in "SVT" and k != "T" and "self" not in k:
             out[k] = float(s[k][late].mean())
     T = s["T"][late]
     blocks = np.array([b.mean() for b in np.array_split(T, 8)])
@@ -76,6 +82,13 @@ def summary(doc: dict) -> dict:
     out["max_temperature_amp"] = max(out["Th1y"], out["Th1z"])
     out["broken_direction"] = max(band, key=band.get)
     out["verdict"] = "broken" if max(band.values()) > THRESHOLD else "homogeneous"
+    # the per-run check's verdict on the same samples (boxes recorded with the self parts):
+    # stricter than THRESHOLD, which marks the banded states of the linear instability only
+    from hybridshear.checks import homogeneity_of
+    h = homogeneity_of(doc["series"], doc["phi"], doc["L"], True, True, LATE)
+    out["homogeneity"] = (None if h["passed"] is None else
+                          "homogeneous" if h["passed"] else "inhomogeneous")
+    out["homogeneity_worst"] = h.get("worst")
     out["streak_ns"] = streak_estimate(doc["alpha"], doc["phi"], out["T"], doc["L"])
     out["cpu_s"] = doc["cpu_s"]
     return out
