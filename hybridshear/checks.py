@@ -108,12 +108,19 @@ MAX_DSMC_DT = 0.1
 HOMOGENEITY_LATE = 0.5
 #: homogeneity: fewest late samples to judge (a Gamma bound from fewer says little)
 HOMOGENEITY_MIN_SAMPLES = 8
+#: homogeneity: the largest box side over the USF critical size a reference box may have (the
+#: atlas's BOX_SAFETY, hybridshear.workflow.atlas)
+HOMOGENEITY_BOX_FRACTION = 0.85
 #: homogeneity: how far the low-k modes of a *dissipative* homogeneous fluid (sheared, cooling)
-#: may exceed the equilibrium level before the box counts as inhomogeneous.  Inelastic fluids
-#: have long-range correlations (their fluctuations are not in equilibrium), so their low-k
-#: structure factors are enhanced without any instability; elastic runs get 1 (equilibrium is
-#: exact there).  See THRESHOLDS["homogeneity"] for how it was measured.
-HOMOGENEITY_ALLOWANCE = 3.0
+#: may exceed the equilibrium level.  Below the critical size L_c the long-wave clustering mode
+#: of USF decays at a rate ∝ k² − k_c², not k², so its fluctuations are enhanced by
+#: 1/(1 − (L/L_c)²) (linear response of a noise-driven mode); R is that enhancement at the
+#: largest box the atlas accepts, 1/(1 − 0.85²) = 3.6.  Measured (this check's mode samples,
+#: 80 per run): φ = 0.1, e_n = 0.8, N = 4000 (L/L_c = 0.78) has S_1z, Θ_1z at 2.4, 2.3 × their
+#: level (the formula: 2.6); the homogeneous boxes at N ≤ 1372 of φ 0.1–0.3, e_n 0.7–0.9 at
+#: ≤ 2.1; the slow inhomogeneous state of φ = 0.2, e_n = 0.7, N = 4000 at 6.9–8.5.  Elastic runs
+#: get 1 (equilibrium is exact there)
+HOMOGENEITY_ALLOWANCE = 1.0 / (1.0 - HOMOGENEITY_BOX_FRACTION ** 2)
 
 
 def _z2(dof: float) -> float:
@@ -190,9 +197,10 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                     "split over the M judged amplitudes (Bonferroni). Levels: S(k) of hard "
                     "spheres (Percus–Yevick shape, Carnahan–Starling S(0)) for the density, the "
                     "measured self parts for velocity and temperature (exact at equilibrium). R = 1 "
-                    f"for elastic runs, R = {HOMOGENEITY_ALLOWANCE:g} for dissipative ones "
-                    "(their long-range correlations: measured on boxes below 0.85 of the "
-                    "critical size, see homogeneity()). Sheared runs: u_x modes along y and z "
+                    f"for elastic runs, R = 1/(1 − 0.85²) = {HOMOGENEITY_ALLOWANCE:.2g} for "
+                    "dissipative ones (the linear enhancement of the long-wave clustering mode "
+                    "in a box at 0.85 of the USF critical size, the atlas's limit; measured 2.4 "
+                    "at L/L_c = 0.78 against 2.6 from the formula). Sheared runs: u_x modes along y and z "
                     "(lift-up streaks, ∝ (γ̇/νk²)², no O(1) level) and the advected k_x ≠ 0 "
                     "modes are recorded, not judged"),
 }
@@ -709,7 +717,7 @@ def homogeneity(doc: Mapping) -> Check:
     the mean of n_eff independent samples stays below R·Γ⁻¹(1 − α/M; n_eff)/n_eff with
     probability 1 − α/M per amplitude, 1 − α per run.
 
-    Why R = 3 for dissipative runs: see :data:`THRESHOLDS` and docs/howto.md.  Skipped for a
+    Why R = 3.6 for dissipative runs: :data:`HOMOGENEITY_ALLOWANCE`.  Skipped for a
     document without mode samples (stores written before they were recorded), with too few
     late samples, or for soft spheres and DSMC (no samples).
     """
