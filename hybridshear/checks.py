@@ -719,9 +719,12 @@ def homogeneity(doc: Mapping) -> Check:
 
     Why R = 3.6 for dissipative runs: :data:`HOMOGENEITY_ALLOWANCE`.  Skipped for a
     document without mode samples (stores written before they were recorded), with too few
-    late samples, or for soft spheres and DSMC (no samples).
+    late samples, for driven transients, or for soft spheres and DSMC (no samples).
     """
     name = "homogeneity"
+    if _driven(doc):
+        return skipped(name, "transient run (driven, or undriven elastic): its length is set by "
+                             "λ/l0, not by production blocks; no mode samples")
     g = doc.get("diagnostics") or {}
     ser = g.get("modes") if isinstance(g, Mapping) else None
     if not isinstance(ser, Mapping) or not ser.get("T"):

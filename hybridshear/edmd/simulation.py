@@ -721,11 +721,11 @@ class Simulation:
             if checkpoint is not None or h5md is not None or stop_after is not None:
                 raise SceneError(f"{what} is invalid with checkpoints, H5MD frames or "
                                  "stop_after: allowed only a plain run of this scene")
-            operations = [ops.ModeSamples(), *operations]
-            if self.driven:
+            if self.driven:   # a transient (its length is set by λ/l0): no mode samples
                 from hybridshear.edmd.drive import DrivenRun
                 self.drive_run = DrivenRun(self)
-                return self._with_modes(self.drive_run.run(progress, operations))
+                return self.drive_run.run(progress, operations)
+            operations = [ops.ModeSamples(), *operations]
             from hybridshear.edmd.cooling import RESCALE_INTERVAL, CoolingRun
             need = 2 * self.scene.n_blocks * RESCALE_INTERVAL  # two stretches per block
             if self.scene.produce < need:
