@@ -210,3 +210,23 @@ def test_a_signal_between_kernel_calls_waits_for_the_safe_point():
         sum(range(1000))  # Python runs on: the handler only records the signal
         with pytest.raises(ops.Interrupted):
             ops.check_interrupt()
+
+
+def test_mode_samples_read_the_state_only_and_survive_a_checkpoint(tmp_path):
+    """The run with its mode samples is the run without them (the production plan alone), and a
+    run stopped at a checkpoint and resumed has the same samples as the uninterrupted one."""
+    sim = Simulation(Scene(**SMALL))
+    sim.execute([ops.Production()])
+    bare = sim.result()
+    full = Simulation(Scene(**SMALL)).run(progress=False)
+    _same(full, bare)
+    ser = full["diagnostics"]["modes"]
+    assert "modes" not in bare["diagnostics"]
+    assert len(ser["T"]) == SMALL["n_blocks"] * ops.SAMPLES_PER_BLOCK
+    assert ser["collisions_per_particle"][-1] == pytest.approx(SMALL["equilibrate"]
+                                                               + SMALL["produce"], rel=1e-6)
+    ck = tmp_path / "run.ck"
+    s1 = Simulation(Scene(**SMALL))
+    s1.run(checkpoint=ck, checkpoint_every=7, progress=False, stop_after=s1.plan.blocks[1] + 77)
+    resumed = Simulation.from_checkpoint(ck).run(checkpoint=ck, progress=False)
+    assert resumed["diagnostics"]["modes"] == ser
