@@ -49,7 +49,7 @@ ALLOWED: dict[str, set[str]] = {
     "sweep": {"errors", "scene", "io", "methods", "progress", "checks"},
     "planner": {"errors", "scene", "io", "theory", "methods"},
     "workflow": {"errors", "stats", "scene", "io", "theory", "edmd", "dsmc", "lammps", "analysis",
-                 "methods", "sweep"},
+                 "methods", "sweep", "checks"},
 }
 
 

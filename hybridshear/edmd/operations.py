@@ -8,7 +8,8 @@ an output or a drive changes by attaching an operation, never by subclassing the
 
 After every kernel call the due operations act in this order: updaters (they change the state:
 the production bookkeeping, the anti-drag drive, the HCS velocity rescaling), writers (H5MD
-frames, checkpoints, the progress bar), stop conditions.  Splitting the event loop at any event
+frames, checkpoints, the progress bar, the low-k mode samples of :class:`ModeSamples`), stop
+conditions.  Splitting the event loop at any event
 leaves the trajectory unchanged (the kernel resumes where it stopped), so attaching a writer never
 changes the physics.
 
