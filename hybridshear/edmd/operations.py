@@ -334,10 +334,18 @@ class ModeSamples(Writer):
                              sim.scene.shear_rate, snap["le_offset"])
         ser = sim.mode_series
         n = sim.scene.n_particles
-        ser.setdefault("collisions_per_particle", []).append(2.0 * sim.collisions / n)
-        ser.setdefault("strain", []).append(sim.time * (sim.scene.shear_rate or 1.0))
-        for k, v in a.items():
-            ser.setdefault(k, []).append(v)
+        ser.setdefault("collisions_per_particle", []).append(_digits(2.0 * sim.collisions / n, 7))
+        ser.setdefault("strain", []).append(_digits(sim.time * (sim.scene.shear_rate or 1.0), 7))
+        for k, v in a.items():   # exponential noise per sample: 4 digits say all there is
+            ser.setdefault(k, []).append(_digits(v, MODE_DIGITS))
+
+
+#: significant digits the mode samples keep (the result document stays small)
+MODE_DIGITS = 4
+
+
+def _digits(x: float, digits: int) -> float:
+    return float(f"{x:.{digits}g}")
 
 
 class Operations:
