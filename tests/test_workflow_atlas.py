@@ -299,6 +299,30 @@ def test_an_inhomogeneous_reference_size_is_replaced_by_the_next_smaller_fcc_siz
     assert [t.scene["n_particles"] for t in atlas.scene_tasks(sc, d, led)["reference"]] == [2916]
 
 
+def test_old_runs_of_a_size_rerun_with_mode_samples_can_drop_it():
+    """A store of old documents (no mode samples) keeps its sizes; once the first production
+    round of a size is run again with the samples and fails, the size is dropped (its chain
+    stops there: the longer old round no longer counts)."""
+    sc, d = atlas.AtlasScene(0.2, 0.7), atlas.FULL
+
+    class Led(_SizeLedger):   # errors ∝ 1/√c, not 1/√(N c): several rounds per large size
+        def get(self, s):
+            doc = super().get(s)
+            rel = 0.3 / math.sqrt(float(s.get("produce", 1.0)))
+            doc["errors"] = {k: rel * v for k, v in doc["observables"].items()}
+            return doc
+    old = Led()
+    old.get = lambda s, g=old.get: dict(g(s), checks=[])
+    runs = [float(s["produce"]) for s in atlas.reference_chain(sc, 4000, d, old)[0]]
+    assert len(runs) >= 2 and atlas.size_plan(sc, d, old) == ((500, 1372, 4000), {})
+    rerun = Led({4000})
+    rerun.get = lambda s, g=rerun.get, o=old.get: (g(s) if s.get("n_particles") == 4000 and
+                                                   float(s["produce"]) == runs[0] else o(s))
+    assert [float(s["produce"]) for s in atlas.reference_chain(sc, 4000, d, rerun)[0]] == \
+        runs[:1]
+    assert atlas.size_plan(sc, d, rerun)[0] == (500, 1372, 2916)
+
+
 def test_a_size_is_never_dropped_for_another_check_or_an_old_document():
     sc, d = atlas.AtlasScene(0.2, 0.7), atlas.FULL
     assert atlas.size_plan(sc, d, _SizeLedger({4000}, check="shear_rate_fit"))[0] == \

@@ -461,8 +461,9 @@ def inhomogeneous(doc: dict | None) -> str | None:
 def size_plan(sc: AtlasScene, d: Design, led: Ledger) -> tuple[tuple[int, ...], dict[int, str]]:
     """(the reference sizes in use, the dropped ones with the reason) of ``sc``.
 
-    Starts from :func:`reference_sizes`; a size whose longest run fails the ``homogeneity``
-    check (:func:`inhomogeneous`) is dropped from the extrapolation, and while fewer than
+    Starts from :func:`reference_sizes`; a size one of whose runs fails the ``homogeneity``
+    check (:func:`inhomogeneous`: the state of that box, whatever the run length) is dropped
+    from the extrapolation, and while fewer than
     ``d.n_sizes`` remain, the next smaller FCC size below the dropped one that is not yet used
     (at least the smallest disordered N, inside the box limit) is planned instead.  A size is
     never dropped for lying off the 1/N line, nor for a failure of another check."""
@@ -473,7 +474,8 @@ def size_plan(sc: AtlasScene, d: Design, led: Ledger) -> tuple[tuple[int, ...], 
     while changed:
         changed = False
         for n in sorted(sizes):
-            why = inhomogeneous(_longest(sc, n, d, led))
+            why = next((w for w in (inhomogeneous(led.get(s)) for s in
+                                    reference_chain(sc, n, d, led)[0]) if w), None)
             if why is None:
                 continue
             sizes.remove(n)
