@@ -193,7 +193,8 @@ THRESHOLDS: dict[str, tuple[str, str]] = {
                     "low-k amplitude",
                     "statistical × physical: a homogeneous fluid's amplitude is exponential per "
                     "sample, so the mean of n_eff independent samples (n over the series' "
-                    "statistical inefficiency) is Gamma(n_eff) around its level; α = 1e-3 "
+                    "statistical inefficiency, at most one per (L/2πλ₀)² collisions per particle, "
+                    "the diffusive relaxation of the mode) is Gamma(n_eff) around its level; α = 1e-3 "
                     "split over the M judged amplitudes (Bonferroni). Levels: S(k) of hard "
                     "spheres (Percus–Yevick shape, Carnahan–Starling S(0)) for the density, the "
                     "measured self parts for velocity and temperature (exact at equilibrium). R = 1 "
@@ -681,6 +682,20 @@ def homogeneity_of(series: Mapping, phi: float, box: float, sheared: bool, dissi
     if not any(k.startswith("Th") for k in levels):
         return {"passed": None, "why": "the mode series has no self parts (Thself, Vself_*)"}
     allowance = HOMOGENEITY_ALLOWANCE if dissipative else 1.0
+    # at most one independent sample per relaxation time of the mode (the statistical
+    # inefficiency estimated from a short, smooth series is too low): 1/(D k²) with D ~ λ₀²ν, i.e.
+    # (L/2πλ₀)² collisions per particle, λ₀ = 1/(√2 π n d²) (Boltzmann's mean free path; the
+    # collisional transfer of a dense fluid only speeds its modes up).  Measured: an elastic
+    # N = 108, φ = 0.2 box (L = 6.5, 3.1 collisions) holds a density excursion S_1z ≈ 6 S(k) for
+    # ~3 collisions per particle; sheared N = 4000 boxes sampled every 50 are uncorrelated
+    cpp = _floats(series.get("collisions_per_particle", []))
+    n_max = float(nl)
+    if cpp is not None and cpp.size == n and phi > 0:
+        mfp = 1.0 / (math.sqrt(2.0) * math.pi * (6.0 * phi / math.pi))
+        tau = (box / (2.0 * math.pi * mfp)) ** 2
+        cl = cpp[late]
+        span = float(cl[-1] - cl[0]) * nl / max(nl - 1, 1)
+        n_max = min(n_max, span / tau)
     amps: dict[str, dict[str, float]] = {}
     for k, level in levels.items():
         y = _floats(series.get(k, []))
@@ -688,7 +703,7 @@ def homogeneity_of(series: Mapping, phi: float, box: float, sheared: bool, dissi
             continue
         yl = y[late]
         g = stats.statistical_inefficiency(yl) if np.ptp(yl) > 0 else 1.0
-        neff = max(1.0, nl / max(1.0, g))
+        neff = max(1.0, min(nl / max(1.0, g), n_max))
         amps[k] = {"mean": float(yl.mean()), "level": level,
                    "ratio": float(yl.mean() / level) if level > 0 else math.inf,
                    "n_eff": neff}
