@@ -21,6 +21,7 @@ from numba.extending import intrinsic
 
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
+from hybridshear.edmd import neighbours as NB
 from hybridshear.edmd.calendar import heap_build, heap_update
 from hybridshear.edmd.simulation import STATE, Simulation
 from hybridshear.scene import Scene
@@ -77,14 +78,14 @@ def _predict_every(reps, P, C, E, Q, order, pbuf):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _rebuild_every(P, C, T, Q, order, scratch):
+def _rebuild_every(P, C, T, Q, order, scratch, lbuf):
     """A new shell and list for every particle, in ``order`` (as the shell exits do)."""
     t = Q.clk[L.T_NOW]
     ok = True
     for i in order:
         ok &= K.rebuild(i, t, P.pos, P.vel, P.omg, P.tp, P.tb, P.tacc, P.nonaff, P.img, C.ctr,
                         C.head, C.nxt, C.nbr, C.nn, T.acc, T.prof, T.cnt, Q.fp, Q.ip, Q.clk,
-                        scratch)
+                        scratch, lbuf)
     return ok
 
 
@@ -129,7 +130,7 @@ def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
+def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, lbuf, pbuf):
     """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
     same order: the events and the state come out identical, tested) with the time-stamp
     counter read between its phases; ``cyc[k]`` accumulates the ticks of phase ``PHASES[k]``,
@@ -191,7 +192,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             b = _cycles()
             cyc[0] += b - a
             if not K.rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr,
-                             nn, acc, prof, cnt, fp, ip, clk, scratch):
+                             nn, acc, prof, cnt, fp, ip, clk, scratch, lbuf):
                 return K.LOOP_LISTFULL
             c = _cycles()
             cyc[4] += c - b
@@ -224,11 +225,11 @@ def run_timed(sim: Simulation, events: int, cyc: np.ndarray) -> None:
     added to ``cyc``), rebasing the clock between its calls as
     :func:`hybridshear.edmd.kernel.run_events` does; stops early on a failure or a full list."""
     cnt = sim.s["cnt"]
-    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
+    scratch, lbuf = NB.link_buffers(sim.s["ip"])
     pbuf = K.pair_buffer(sim.s["nbr"])
     end = int(cnt[L.C_EVENTS]) + events
     while True:
-        why = _timed_loop(end - int(cnt[L.C_EVENTS]), *sim.kstate, cyc, scratch, pbuf)
+        why = _timed_loop(end - int(cnt[L.C_EVENTS]), *sim.kstate, cyc, scratch, lbuf, pbuf)
         if why != K.LOOP_REBASE:
             return
         cnt[L.C_REBASE] += 1
@@ -308,11 +309,11 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     _predict_every(1, kp, kc, ke, kq, order, pbuf)  # compile
     t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order, pbuf)
     t_pred /= reps * n
-    scratch = np.empty(9 * max(int(sim.s["ip"][L.NCX]), 3), np.int64)
+    scratch, lbuf = NB.link_buffers(sim.s["ip"])
     kp, kc, ke, kt, kq = fresh()
-    _rebuild_every(kp, kc, kt, kq, order[:10], scratch)  # compile
+    _rebuild_every(kp, kc, kt, kq, order[:10], scratch, lbuf)  # compile
     kp, kc, ke, kt, kq = fresh()
-    t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch)
+    t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch, lbuf)
     t_reb /= n
     key = sim.s["ev_t"].copy()
     heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)

@@ -181,12 +181,12 @@ def _fold(i, t, pos, vel, img, fp, clk):
 
 @njit(cache=True, error_model="numpy")
 def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
-            cnt, fp, ip, clk, scratch):
+            cnt, fp, ip, clk, scratch, lbuf):
     """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
     it a new shell and list.  Returns False when a list is full."""
     advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     _fold(i, t, pos, vel, img, fp, clk)
-    return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
+    return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
 
 
 @njit(cache=True, error_model="numpy")
@@ -649,7 +649,7 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
                 rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
-                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
+                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, lbuf, pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
 
@@ -697,7 +697,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
-                       acc, prof, cnt, fp, ip, clk, scratch):
+                       acc, prof, cnt, fp, ip, clk, scratch, lbuf):
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
                         pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
@@ -720,13 +720,14 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     The containers are unpacked once here: the per-event helpers take plain arrays (passing the
     containers down costs ~20 % per event)."""
     cnt, fp, clk = T.cnt, Q.fp, Q.clk
-    scratch = np.empty(9 * max(Q.ip[NCX], 3), np.int64)
+    scratch, lbuf = NB.link_buffers(Q.ip)
     pbuf = pair_buffer(C.nbr)
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
                           C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
-                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
+                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, lbuf,
+                          pbuf)
         if why == LOOP_STOP:
             break
         t = clk[T_NOW]

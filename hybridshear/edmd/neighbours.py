@@ -218,7 +218,7 @@ def _unlist(i, j, nbr, nn):
 
 
 @njit(cache=True, error_model="numpy")
-def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
     full (the caller then rebuilds every list with a smaller shell)."""
@@ -231,36 +231,109 @@ def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     ctr[i, 1] = pos[i, 1]
     ctr[i, 2] = pos[i, 2]
     tb[i] = t
-    return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
+    return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
+
+
+#: candidates gathered by :func:`_link` before they are tested in one loop (its buffers' size)
+LINK_CHUNK = 128
+
+
+@njit(cache=True)
+def link_buffers(ip):
+    """The work buffers of :func:`relist`: an int64 array for the candidate cells (room for
+    9·max(ncx, 3)) followed by the ids of up to ``LINK_CHUNK`` gathered candidates, and a float
+    array (4, LINK_CHUNK) for their separations and test results."""
+    return (np.empty(9 * max(ip[NCX], 3) + LINK_CHUNK, np.int64),
+            np.empty((4, LINK_CHUNK)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _test_chunk(m, buf, delta, fp):
+    """``buf[3, k]`` = 1 when the gathered separation (``buf[0:3, k]``, centre j minus centre
+    i, not yet wrapped) of candidate k < m belongs in the lists, else 0: the test of
+    :func:`listed` without branches, so that the loop runs several candidates at a time (SIMD).
+
+    It gives the same answer as :func:`listed`: the y wrap compares as :func:`separation` does;
+    the x and z wraps are always applied, which changes nothing inside ±L/2 and, at the edge,
+    only picks the other image of a pair L/2 apart (listed by neither, L/2 exceeding the list
+    range, :func:`~hybridshear.edmd.simulation.list_geometry`); the smallest |rx + s| over the
+    shear window is max(lo, 0) + max(−hi, 0) over its ends lo ≤ hi (exactly the value the
+    branches of :func:`listed` pick)."""
+    lx = fp[LX]
+    ly = fp[LY]
+    lz = fp[LZ]
+    ilx = 1.0 / lx
+    ilz = 1.0 / lz
+    g = fp[GAMMA]
+    h = fp[HORIZON] if g > 0.0 else 0.0
+    r = 1.0 + 2.0 * fp[SKIN] + LIST_TOL
+    r2 = r * r
+    for k in range(m):
+        rx = buf[0, k]
+        ry = buf[1, k]
+        rz = buf[2, k]
+        sy = (1.0 if ry > 0.5 * ly else 0.0) - (1.0 if ry < -0.5 * ly else 0.0)
+        ry = ry - sy * ly
+        rx = rx - sy * delta
+        rx = rx - lx * math.floor(rx * ilx + 0.5)
+        rz = rz - lz * math.floor(rz * ilz + 0.5)
+        e = rx + g * ry * h
+        lo = min(rx, e)
+        hi = max(rx, e)
+        d = max(lo, 0.0) + max(-hi, 0.0)
+        buf[3, k] = 1.0 if d * d + ry * ry + rz * rz < r2 else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _list_chunk(i, m, ids, buf, nbr, nn, cnt):
+    """Enter the pairs of i with the listed candidates of the chunk (in the order gathered) on
+    both sides; False when a list was full."""
+    kmax = nbr.shape[1]
+    ok = True
+    for k in range(m):
+        j = ids[k]
+        if buf[3, k] != 0.0 and j != i:
+            if nn[i] >= kmax or nn[j] >= kmax:
+                ok = False
+            else:
+                nbr[i, nn[i]] = j
+                nn[i] += 1
+                nbr[j, nn[j]] = i
+                nn[j] += 1
+                if nn[j] > cnt[C_NNMAX]:
+                    cnt[C_NNMAX] = nn[j]
+    return ok
 
 
 @njit(cache=True, error_model="numpy")
-def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """List i (centre built at t) against every centre in the cells (both sides), then put i
-    in its cell."""
-    kmax = nbr.shape[1]
+    in its cell.  The candidates are gathered ``LINK_CHUNK`` at a time (walking the cells'
+    lists), tested in one loop and entered in the order found (:func:`_test_chunk`)."""
     delta = image_offset(t, fp, clk)
     c0 = np.float64(ctr[i, 0])
     c1 = np.float64(ctr[i, 1])
     c2 = np.float64(ctr[i, 2])
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    ids = scratch[scratch.shape[0] - LINK_CHUNK:]
     ok = True
+    m = 0
     for q in range(nc):
         j = head[scratch[q]]
         while j >= 0:
-            if j != i and listed(c0, c1, c2, centre_x(ctr, tb, j, t, fp), ctr[j, 1], ctr[j, 2],
-                                 delta, fp):
-                if nn[i] >= kmax or nn[j] >= kmax:
-                    ok = False
-                else:
-                    nbr[i, nn[i]] = j
-                    nn[i] += 1
-                    nbr[j, nn[j]] = i
-                    nn[j] += 1
-                    if nn[j] > cnt[C_NNMAX]:
-                        cnt[C_NNMAX] = nn[j]
+            ids[m] = j
+            lbuf[0, m] = centre_x(ctr, tb, j, t, fp) - c0
+            lbuf[1, m] = ctr[j, 1] - c1
+            lbuf[2, m] = ctr[j, 2] - c2
+            m += 1
+            if m == LINK_CHUNK:
+                _test_chunk(m, lbuf, delta, fp)
+                ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt)
+                m = 0
             j = nxt[j]
+    _test_chunk(m, lbuf, delta, fp)
+    ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt)
     if nn[i] > cnt[C_NNMAX]:
         cnt[C_NNMAX] = nn[i]
     cx, cy, cz = cell_of(xe, c1, c2, fp, ip)
@@ -274,14 +347,14 @@ def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
     particles taken in ``order``.  Returns False when a list overflowed."""
     head[:] = -1
     nn[:] = 0
-    scratch = np.empty(9 * max(ip[NCX], 3), np.int64)
+    scratch, lbuf = link_buffers(ip)
     ok = True
     for i in order:
         ctr[i, 0] = pos[i, 0]
         ctr[i, 1] = pos[i, 1]
         ctr[i, 2] = pos[i, 2]
         tb[i] = t
-        if not _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+        if not _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
             ok = False
     return ok
 
