@@ -130,7 +130,7 @@ def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, lbuf, pbuf):
+def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     """The event loop of :func:`hybridshear.edmd.kernel._event_loop` (the same calls in the
     same order: the events and the state come out identical, tested) with the time-stamp
     counter read between its phases; ``cyc[k]`` accumulates the ticks of phase ``PHASES[k]``,
@@ -192,7 +192,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, lbuf, pbuf):
             b = _cycles()
             cyc[0] += b - a
             if not K.rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr,
-                             nn, acc, prof, cnt, fp, ip, clk, scratch, lbuf):
+                             nn, acc, prof, cnt, fp, ip, clk, scratch, pbuf):
                 return K.LOOP_LISTFULL
             c = _cycles()
             cyc[4] += c - b
@@ -225,11 +225,11 @@ def run_timed(sim: Simulation, events: int, cyc: np.ndarray) -> None:
     added to ``cyc``), rebasing the clock between its calls as
     :func:`hybridshear.edmd.kernel.run_events` does; stops early on a failure or a full list."""
     cnt = sim.s["cnt"]
-    scratch, lbuf = NB.link_buffers(sim.s["ip"])
+    scratch = NB.link_scratch(sim.s["ip"])
     pbuf = K.pair_buffer(sim.s["nbr"])
     end = int(cnt[L.C_EVENTS]) + events
     while True:
-        why = _timed_loop(end - int(cnt[L.C_EVENTS]), *sim.kstate, cyc, scratch, lbuf, pbuf)
+        why = _timed_loop(end - int(cnt[L.C_EVENTS]), *sim.kstate, cyc, scratch, pbuf)
         if why != K.LOOP_REBASE:
             return
         cnt[L.C_REBASE] += 1
@@ -309,7 +309,7 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     _predict_every(1, kp, kc, ke, kq, order, pbuf)  # compile
     t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order, pbuf)
     t_pred /= reps * n
-    scratch, lbuf = NB.link_buffers(sim.s["ip"])
+    scratch, lbuf = NB.link_scratch(sim.s["ip"]), K.pair_buffer(kc.nbr)
     kp, kc, ke, kt, kq = fresh()
     _rebuild_every(kp, kc, kt, kq, order[:10], scratch, lbuf)  # compile
     kp, kc, ke, kt, kq = fresh()

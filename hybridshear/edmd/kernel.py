@@ -74,8 +74,10 @@ B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC = range(7)
 
 @njit(cache=True)
 def pair_buffer(nbr):
-    """The work buffer of :func:`predict` for neighbour lists ``nbr`` (one column a partner)."""
-    return np.empty((7, nbr.shape[1]))
+    """The work buffer of :func:`predict` for neighbour lists ``nbr`` (one column a partner),
+    also that of the list rebuild (:func:`~hybridshear.edmd.neighbours.relist`: its first four
+    rows over ``LINK_CHUNK`` columns)."""
+    return np.empty((7, max(nbr.shape[1], NB.LINK_CHUNK)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -99,6 +101,12 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
     yi = hot[i, HOT_POS + 1] + vyi * di
     zi = hot[i, HOT_POS + 2] + vzi * di
     delta = NB.image_offset(t, fp, clk)
+    lx = fp[LX]
+    ly = fp[LY]
+    lz = fp[LZ]
+    ilx = 1.0 / lx
+    ilz = 1.0 / lz
+    gly = fp[GAMMA] * ly
     m = nn[i]
     for k in range(m):
         j = nbr[i, k]
@@ -106,10 +114,19 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
         vxj = hot[j, HOT_VEL]
         vyj = hot[j, HOT_VEL + 1]
         vzj = hot[j, HOT_VEL + 2]
-        rx, ry, rz, vx, _ = NB.separation(hot[j, HOT_POS] + vxj * dj - xi,
-                                          hot[j, HOT_POS + 1] + vyj * dj - yi,
-                                          hot[j, HOT_POS + 2] + vzj * dj - zi,
-                                          vxj - vxi, delta, fp)
+        rx = hot[j, HOT_POS] + vxj * dj - xi
+        ry = hot[j, HOT_POS + 1] + vyj * dj - yi
+        rz = hot[j, HOT_POS + 2] + vzj * dj - zi
+        vx = vxj - vxi
+        # the nearest image as NB.separation takes it, without branches: sy = ±1 across the
+        # Lees–Edwards boundary (the same comparisons); the x and z wraps always applied, which
+        # changes nothing inside ±L/2 and can differ only for a pair L/2 apart (never listed)
+        sy = (1.0 if ry > 0.5 * ly else 0.0) - (1.0 if ry < -0.5 * ly else 0.0)
+        ry = ry - sy * ly
+        rx = rx - sy * delta
+        vx = vx - sy * gly
+        rx = rx - lx * math.floor(rx * ilx + 0.5)
+        rz = rz - lz * math.floor(rz * ilz + 0.5)
         buf[B_RX, k] = rx
         buf[B_RY, k] = ry
         buf[B_RZ, k] = rz
@@ -649,7 +666,7 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
                 rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
-                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, lbuf, pbuf):
+                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
 
@@ -697,7 +714,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
-                       acc, prof, cnt, fp, ip, clk, scratch, lbuf):
+                       acc, prof, cnt, fp, ip, clk, scratch, pbuf):
                 predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
                         pbuf)
                 heap_update(heap, hkey, hpos, i, ev_t[i])
@@ -720,14 +737,13 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     The containers are unpacked once here: the per-event helpers take plain arrays (passing the
     containers down costs ~20 % per event)."""
     cnt, fp, clk = T.cnt, Q.fp, Q.clk
-    scratch, lbuf = NB.link_buffers(Q.ip)
+    scratch = NB.link_scratch(Q.ip)
     pbuf = pair_buffer(C.nbr)
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
                           C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
-                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, lbuf,
-                          pbuf)
+                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
         if why == LOOP_STOP:
             break
         t = clk[T_NOW]

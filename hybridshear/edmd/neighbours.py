@@ -231,7 +231,9 @@ def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lb
     ctr[i, 1] = pos[i, 1]
     ctr[i, 2] = pos[i, 2]
     tb[i] = t
-    return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
+    if fp[GAMMA] > 0.0:
+        return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
+    return _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
 
 
 #: candidates gathered by :func:`_link` before they are tested in one loop (its buffers' size)
@@ -239,12 +241,11 @@ LINK_CHUNK = 128
 
 
 @njit(cache=True)
-def link_buffers(ip):
-    """The work buffers of :func:`relist`: an int64 array for the candidate cells (room for
-    9·max(ncx, 3)) followed by the ids of up to ``LINK_CHUNK`` gathered candidates, and a float
-    array (4, LINK_CHUNK) for their separations and test results."""
-    return (np.empty(9 * max(ip[NCX], 3) + LINK_CHUNK, np.int64),
-            np.empty((4, LINK_CHUNK)))
+def link_scratch(ip):
+    """The int64 work array of :func:`relist`: room for the candidate cells (9·max(ncx, 3))
+    followed by the ids of up to ``LINK_CHUNK`` gathered candidates.  (Its float work buffer
+    ``lbuf``, at least (4, LINK_CHUNK), is the prediction's, ``kernel.pair_buffer``.)"""
+    return np.empty(9 * max(ip[NCX], 3) + LINK_CHUNK, np.int64)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -288,36 +289,64 @@ def _test_chunk(m, buf, delta, fp):
 def _list_chunk(i, m, ids, buf, nbr, nn, cnt):
     """Enter the pairs of i with the listed candidates of the chunk (in the order gathered) on
     both sides; False when a list was full."""
-    kmax = nbr.shape[1]
     ok = True
     for k in range(m):
         j = ids[k]
         if buf[3, k] != 0.0 and j != i:
-            if nn[i] >= kmax or nn[j] >= kmax:
-                ok = False
-            else:
-                nbr[i, nn[i]] = j
-                nn[i] += 1
-                nbr[j, nn[j]] = i
-                nn[j] += 1
-                if nn[j] > cnt[C_NNMAX]:
-                    cnt[C_NNMAX] = nn[j]
+            ok &= _list_pair(i, j, nbr, nn, cnt)
     return ok
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _list_pair(i, j, nbr, nn, cnt):
+    """Enter the pair i, j in both lists; False when one is full."""
+    kmax = nbr.shape[1]
+    if nn[i] >= kmax or nn[j] >= kmax:
+        return False
+    nbr[i, nn[i]] = j
+    nn[i] += 1
+    nbr[j, nn[j]] = i
+    nn[j] += 1
+    if nn[j] > cnt[C_NNMAX]:
+        cnt[C_NNMAX] = nn[j]
+    return True
+
+
 @njit(cache=True, error_model="numpy")
-def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
-    """List i (centre built at t) against every centre in the cells (both sides), then put i
-    in its cell.  The candidates are gathered ``LINK_CHUNK`` at a time (walking the cells'
-    lists), tested in one loop and entered in the order found (:func:`_test_chunk`)."""
+def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+    """:func:`_link` without shear: the pairs rarely need a wrap and the test is cheap, so the
+    candidates are tested one by one as the cells' lists are walked (faster here)."""
     delta = image_offset(t, fp, clk)
     c0 = np.float64(ctr[i, 0])
     c1 = np.float64(ctr[i, 1])
     c2 = np.float64(ctr[i, 2])
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
-    ids = scratch[scratch.shape[0] - LINK_CHUNK:]
     ok = True
+    for q in range(nc):
+        j = head[scratch[q]]
+        while j >= 0:
+            if j != i and listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
+                                 delta, fp):
+                ok &= _list_pair(i, j, nbr, nn, cnt)
+            j = nxt[j]
+    return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
+
+
+@njit(cache=True, error_model="numpy")
+def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
+    """List i (centre built at t) against every centre in the cells (both sides), then put i
+    in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered ``LINK_CHUNK`` at a time (walking the
+    cells' lists), tested in one loop and entered in the order found (:func:`_test_chunk`: many
+    pairs need a wrap, which costs mispredicted branches in :func:`listed`)."""
+    delta = image_offset(t, fp, clk)
+    c0 = np.float64(ctr[i, 0])
+    c1 = np.float64(ctr[i, 1])
+    c2 = np.float64(ctr[i, 2])
+    xe = epoch_x(ctr, tb, i, fp)
+    nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    ok = True
+    ids = scratch[scratch.shape[0] - LINK_CHUNK:]
     m = 0
     for q in range(nc):
         j = head[scratch[q]]
@@ -334,6 +363,12 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
             j = nxt[j]
     _test_chunk(m, lbuf, delta, fp)
     ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt)
+    return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip):
+    """The end of :func:`_link`: the longest list noted, i put in its cell."""
     if nn[i] > cnt[C_NNMAX]:
         cnt[C_NNMAX] = nn[i]
     cx, cy, cz = cell_of(xe, c1, c2, fp, ip)
@@ -347,14 +382,17 @@ def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
     particles taken in ``order``.  Returns False when a list overflowed."""
     head[:] = -1
     nn[:] = 0
-    scratch, lbuf = link_buffers(ip)
+    scratch = link_scratch(ip)
+    lbuf = np.empty((4, LINK_CHUNK))
     ok = True
     for i in order:
         ctr[i, 0] = pos[i, 0]
         ctr[i, 1] = pos[i, 1]
         ctr[i, 2] = pos[i, 2]
         tb[i] = t
-        if not _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
+        if not (_link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
+                if fp[GAMMA] > 0.0 else
+                _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)):
             ok = False
     return ok
 

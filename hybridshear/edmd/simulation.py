@@ -345,8 +345,8 @@ class Simulation:
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
-        s["heap"] = L.aligned_array(n, np.int32, 1)
-        s["hkey"] = L.aligned_array(n, np.float64, 1, np.inf)
+        s["heap"] = np.zeros(n, dtype=np.int32)  # TMP
+        s["hkey"] = np.full(n, np.inf)  # TMP
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
