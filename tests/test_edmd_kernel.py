@@ -334,3 +334,33 @@ def test_a_cell_engine_checkpoint_resumes():
     doc = sim.run(progress=False)
     assert doc["status"] != "failed" and doc["diagnostics"]["overlaps"] == 0
     assert doc["cost"]["collisions"] == sim.plan.total
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.0])
+def test_chunked_list_test_agrees_with_listed(gamma):
+    # the rebuild's branch-free test of a gathered chunk gives listed()'s answer for every
+    # separation: inside the box, across the Lees–Edwards boundary, drifted several boxes in x
+    # and within rounding of the list range
+    from hybridshear.edmd import neighbours as NB
+    fp = np.zeros(L.N_FP)
+    fp[[L.LX, L.LY, L.LZ]] = 7.3
+    fp[L.GAMMA] = gamma
+    fp[L.HORIZON] = 0.5 / gamma if gamma > 0 else np.inf
+    fp[L.SKIN] = 0.2
+    rng = np.random.default_rng(8)
+    m = NB.LINK_CHUNK
+    r = 1.0 + 2.0 * fp[L.SKIN] + NB.LIST_TOL
+    for delta in (0.0, 2.9, 6.1):
+        buf = np.zeros((4, m))
+        buf[0] = rng.uniform(-2.5, 2.5, m) * 7.3
+        buf[1] = rng.uniform(-1.0, 1.0, m) * 7.3
+        buf[2] = rng.uniform(-1.0, 1.0, m) * 7.3
+        near = rng.random(m) < 0.5  # half of them close to the list range
+        u = rng.normal(size=(m, 3))
+        u *= (r * (1 + rng.uniform(-1e-12, 1e-12, m)) / np.linalg.norm(u, axis=1))[:, None]
+        buf[0:3, near] = (u[near] + rng.integers(-2, 3, (near.sum(), 3)) * 7.3).T
+        NB._test_chunk(m, buf, delta, fp)
+        want = [NB.listed(0.0, 0.0, 0.0, buf[0, k], buf[1, k], buf[2, k], delta, fp)
+                for k in range(m)]
+        assert buf[3].tolist() == [1.0 if w else 0.0 for w in want]
+        assert 0 < sum(want) < m
