@@ -80,8 +80,66 @@ def pair_buffer(nbr):
     return np.empty((7, max(nbr.shape[1], NB.LINK_CHUNK)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp, buf):
+    """The separations and relative velocities of i's m partners into ``buf`` under shear, the
+    nearest image taken as :func:`~hybridshear.edmd.neighbours.separation` takes it but without
+    branches (positions drift out of the box in x between rebuilds, so that many pairs need a
+    wrap and the branches mispredict): sy = ±1 across the Lees–Edwards boundary (the same
+    comparisons); the x and z wraps always applied, which changes nothing inside ±L/2 and can
+    differ only for a pair L/2 apart (never listed).  The same values as the branches give."""
+    lx = fp[LX]
+    ly = fp[LY]
+    lz = fp[LZ]
+    ilx = 1.0 / lx
+    ilz = 1.0 / lz
+    gly = fp[GAMMA] * ly
+    for k in range(m):
+        j = nbr[i, k]
+        dj = t - hot[j, HOT_TP]
+        vxj = hot[j, HOT_VEL]
+        vyj = hot[j, HOT_VEL + 1]
+        vzj = hot[j, HOT_VEL + 2]
+        rx = hot[j, HOT_POS] + vxj * dj - xi
+        ry = hot[j, HOT_POS + 1] + vyj * dj - yi
+        rz = hot[j, HOT_POS + 2] + vzj * dj - zi
+        vx = vxj - vxi
+        sy = (1.0 if ry > 0.5 * ly else 0.0) - (1.0 if ry < -0.5 * ly else 0.0)
+        ry = ry - sy * ly
+        rx = rx - sy * delta
+        vx = vx - sy * gly
+        rx = rx - lx * math.floor(rx * ilx + 0.5)
+        rz = rz - lz * math.floor(rz * ilz + 0.5)
+        buf[B_RX, k] = rx
+        buf[B_RY, k] = ry
+        buf[B_RZ, k] = rz
+        buf[B_VX, k] = vx
+        buf[B_VY, k] = vyj - vyi
+        buf[B_VZ, k] = vzj - vzi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    """Schedule particle i's earliest event from time t (:func:`_predict`, compiled once for a
+    sheared and once for a still box, so that each runs only its own image code)."""
+    if fp[GAMMA] > 0.0:
+        _predict_sheared(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
+    else:
+        _predict_still(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_sheared(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, True)
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_still(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, False)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, sheared):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
     is approaching collides now, never at a negative time), its shell exit or its list expiry.
@@ -101,38 +159,26 @@ def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
     yi = hot[i, HOT_POS + 1] + vyi * di
     zi = hot[i, HOT_POS + 2] + vzi * di
     delta = NB.image_offset(t, fp, clk)
-    lx = fp[LX]
-    ly = fp[LY]
-    lz = fp[LZ]
-    ilx = 1.0 / lx
-    ilz = 1.0 / lz
-    gly = fp[GAMMA] * ly
     m = nn[i]
-    for k in range(m):
-        j = nbr[i, k]
-        dj = t - hot[j, HOT_TP]
-        vxj = hot[j, HOT_VEL]
-        vyj = hot[j, HOT_VEL + 1]
-        vzj = hot[j, HOT_VEL + 2]
-        rx = hot[j, HOT_POS] + vxj * dj - xi
-        ry = hot[j, HOT_POS + 1] + vyj * dj - yi
-        rz = hot[j, HOT_POS + 2] + vzj * dj - zi
-        vx = vxj - vxi
-        # the nearest image as NB.separation takes it, without branches: sy = ±1 across the
-        # Lees–Edwards boundary (the same comparisons); the x and z wraps always applied, which
-        # changes nothing inside ±L/2 and can differ only for a pair L/2 apart (never listed)
-        sy = (1.0 if ry > 0.5 * ly else 0.0) - (1.0 if ry < -0.5 * ly else 0.0)
-        ry = ry - sy * ly
-        rx = rx - sy * delta
-        vx = vx - sy * gly
-        rx = rx - lx * math.floor(rx * ilx + 0.5)
-        rz = rz - lz * math.floor(rz * ilz + 0.5)
-        buf[B_RX, k] = rx
-        buf[B_RY, k] = ry
-        buf[B_RZ, k] = rz
-        buf[B_VX, k] = vx
-        buf[B_VY, k] = vyj - vyi
-        buf[B_VZ, k] = vzj - vzi
+    if sheared:
+        _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp, buf)
+    else:
+        for k in range(m):
+            j = nbr[i, k]
+            dj = t - hot[j, HOT_TP]
+            vxj = hot[j, HOT_VEL]
+            vyj = hot[j, HOT_VEL + 1]
+            vzj = hot[j, HOT_VEL + 2]
+            rx, ry, rz, vx, _ = NB.separation(hot[j, HOT_POS] + vxj * dj - xi,
+                                              hot[j, HOT_POS + 1] + vyj * dj - yi,
+                                              hot[j, HOT_POS + 2] + vzj * dj - zi,
+                                              vxj - vxi, delta, fp)
+            buf[B_RX, k] = rx
+            buf[B_RY, k] = ry
+            buf[B_RZ, k] = rz
+            buf[B_VX, k] = vx
+            buf[B_VY, k] = vyj - vyi
+            buf[B_VZ, k] = vzj - vzi
     for k in range(m):
         rx = buf[B_RX, k]
         ry = buf[B_RY, k]
