@@ -76,8 +76,9 @@ B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC = range(7)
 def pair_buffer(nbr):
     """The work buffer of :func:`predict` for neighbour lists ``nbr`` (one column a partner),
     also that of the list rebuild (:func:`~hybridshear.edmd.neighbours.relist`: its first four
-    rows over ``LINK_CHUNK`` columns)."""
-    return np.empty((7, max(nbr.shape[1], NB.LINK_CHUNK)))
+    rows over ``LINK_CHUNK`` columns).  Eight columns more, so that no two rows lie a multiple
+    of 4 KiB apart (a load would wait for a store to the other row: 4K aliasing)."""
+    return np.empty((7, max(nbr.shape[1], NB.LINK_CHUNK) + 8))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
