@@ -86,7 +86,9 @@ def time_point(simulation_cls, scene_cls, scene, per: float) -> tuple[float, int
     c0 = time.process_time()
     doc = sim.run(progress=False)
     cpu = time.process_time() - c0
-    if doc.get("status") != "ok":
+    # the checks may warn on so short a run (its steadiness and decorrelation are not the
+    # point here); a run that did not finish is an error
+    if doc.get("status") not in ("ok", "warning"):
         raise SystemExit(f"point phi={scene.phi} e_n={scene.e_n} e_t={scene.e_t}: run ended "
                          f"{doc.get('status')} ({doc.get('reason')})")
     return cpu, int(sim.collisions)
@@ -156,7 +158,7 @@ def main(argv=None) -> int:
     for v in order:
         hdr += f" {v + ' us/coll':>14s}"
     if "base" in versions:
-        hdr += f" {'new/base':>9s}"
+        hdr += f" {'speed-up':>9s}"
     print(hdr)
     for k, r in enumerate(reps):
         per_v = {v: [] for v in versions}
