@@ -336,9 +336,10 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
 @njit(cache=True, error_model="numpy")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """List i (centre built at t) against every centre in the cells (both sides), then put i
-    in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered ``LINK_CHUNK`` at a time (walking the
-    cells' lists), tested in one loop and entered in the order found (:func:`_test_chunk`: many
-    pairs need a wrap, which costs mispredicted branches in :func:`listed`)."""
+    in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered
+    ``LINK_CHUNK`` at a time (walking the cells' lists), tested in one loop and entered in the
+    order found (:func:`_test_chunk`: many pairs need a wrap, which costs mispredicted branches
+    in :func:`listed`)."""
     delta = image_offset(t, fp, clk)
     c0 = np.float64(ctr[i, 0])
     c1 = np.float64(ctr[i, 1])
