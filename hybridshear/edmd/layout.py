@@ -60,19 +60,6 @@ def hot_array(n: int):
     return buf[off:off + n * N_HOT].reshape(n, N_HOT)
 
 
-def aligned_array(n: int, dtype, first: int = 0, fill=0):
-    """A 1-D array of ``n`` elements of ``dtype`` (filled with ``fill``) whose element ``first``
-    starts a 64-byte cache line.  The heap (:mod:`hybridshear.edmd.calendar`) is kept with
-    element 1 on a line boundary: the four children 4s + 1 … 4s + 4 of a slot, whose keys a
-    sift compares, then lie in one cache line (in two half the time otherwise)."""
-    import numpy as np
-    item = np.dtype(dtype).itemsize
-    per = 64 // item
-    buf = np.full(n + 2 * per, fill, dtype=dtype)
-    off = ((-(buf.ctypes.data + first * item)) % 64) // item
-    return buf[off:off + n]
-
-
 def hot_views(s: dict) -> None:
     """Set ``pos``, ``vel``, ``tp``, ``tb`` of the state dict to views of its ``hot`` array."""
     h = s["hot"]

@@ -345,8 +345,8 @@ class Simulation:
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
-        s["heap"] = np.zeros(n, dtype=np.int32)  # TMP
-        s["hkey"] = np.full(n, np.inf)  # TMP
+        s["heap"] = np.zeros(n, dtype=np.int32)
+        s["hkey"] = np.full(n, np.inf)
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
@@ -966,12 +966,6 @@ class Simulation:
         hot = L.hot_array(saved.n_particles)
         hot[:] = self.s["hot"]
         self.s["hot"] = hot
-        for k in ("heap", "hkey"):  # children of a slot in one cache line (layout.aligned_array)
-            a = self.s[k]
-            if a.ndim == 1:
-                b = L.aligned_array(a.shape[0], a.dtype, 1)
-                b[:] = a
-                self.s[k] = b
         L.hot_views(self.s)
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
