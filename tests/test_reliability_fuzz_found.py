@@ -307,6 +307,34 @@ def test_checkpoint_with_a_damaged_zip_header_is_refused(tmp_path, monkeypatch):
         load_checkpoint(ck, "edmd")
 
 
+def test_checkpoint_with_a_damaged_array_header_is_refused(tmp_path):
+    """A checkpoint whose zip is intact but one array's .npy header is damaged (unbalanced
+    brackets; the hypothesis campaign of test_truncated_or_damaged_checkpoint_refused found it by
+    a bit flip): numpy's header parser falls back to ``tokenize`` and raised TokenError, a
+    traceback of ``edmd --resume``; now the checkpoint is named as corrupt."""
+    import io
+    import zipfile
+
+    import numpy as np
+    from hybridshear.errors import CheckpointError
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    good = tmp_path / "good.ck"
+    save_checkpoint(good, "edmd", {"scene": {}}, {"x": np.arange(3.0)})
+    bad = tmp_path / "bad.ck"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for name in zin.namelist():
+            raw = zin.read(name)
+            if name == "a_x.npy":
+                n = int.from_bytes(raw[8:10], "little")
+                header = raw[10:10 + n].replace(b"(3,)", b"(3,(")
+                assert len(header) == n
+                raw = raw[:10] + header + raw[10 + n:]
+            zout.writestr(name, raw)
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(bad, "edmd")
+    assert load_checkpoint(good, "edmd")[1]["x"].tolist() == [0.0, 1.0, 2.0]
+
+
 def _swallowing_parser(sig: int):
     """A stand-in for the kernels' load: ``sig`` arrives while Python runs a callback called from
     C (as llvmlite's object-cache hooks run while Numba loads a cached kernel), then the start-up

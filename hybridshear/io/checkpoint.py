@@ -7,6 +7,7 @@ a message naming the file (:class:`CheckpointError`), and a checkpoint restores 
 from __future__ import annotations
 
 import json
+import tokenize
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -51,8 +52,10 @@ def load_checkpoint(path: str | Path, method: str) -> tuple[dict[str, Any], dict
     except CheckpointError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError,
-            UnicodeDecodeError, KeyError, NotImplementedError) as exc:  # zipfile: "zip file
-        # version 17.3" from a flipped bit in the archive's header
+            UnicodeDecodeError, KeyError, NotImplementedError, SyntaxError, tokenize.TokenError,
+            TypeError, OverflowError, MemoryError) as exc:
+        # zipfile: "zip file version 17.3" from a flipped bit in the archive's header; numpy's
+        # .npy header parser falls back to tokenize on a damaged header (TokenError)
         raise CheckpointError(f"checkpoint {path}: corrupt or truncated ({type(exc).__name__})"
                               ) from None
     if header.get("format") != FORMAT:
