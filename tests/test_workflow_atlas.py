@@ -144,9 +144,31 @@ def test_a_started_scene_whose_reference_turned_dear_waits_its_turn(monkeypatch)
     cost = {a: 10 * atlas.DEFER_CPU, b: 100.0, c: 50.0, h: 60.0}
     monkeypatch.setattr(atlas, "reference_estimate", lambda sc, d, led: cost[sc])
     monkeypatch.setattr(atlas, "_started", lambda sc, d, led: sc in (a, b))
-    assert atlas.scene_order(d, None) == [b, c, h, a]
+    # a and b (fitted) begun, h (held out) not: the held-out group is behind and goes first
+    assert atlas.scene_order(d, None) == [b, h, c, a]
     cost[a] = atlas.DEFER_CPU  # at the bound it still goes first
-    assert atlas.scene_order(d, None) == [b, a, c, h]
+    assert atlas.scene_order(d, None) == [b, a, h, c]
+
+
+def test_held_out_scenes_are_not_starved_by_fitted_ones_that_start(monkeypatch):
+    """Each fitted scene that starts jumps ahead of every scene not started; with the
+    alternation always opening on the fitted group, a held-out scene never came next (the full
+    atlas ran 22 fitted scenes and no held-out one).  The group with the smaller share of its
+    scenes begun now opens the alternation."""
+    f1, f2, f3, h1, h2 = (atlas.AtlasScene(0.1, 0.9), atlas.AtlasScene(0.2, 0.9),
+                          atlas.AtlasScene(0.3, 0.9), atlas.AtlasScene(0.4, 0.9),
+                          atlas.AtlasScene(0.5, 0.9))
+    d = dataclasses.replace(TINY, scenes=(f1, f2, f3, h1, h2), held_out=(h1, h2))
+    cost = {f1: 10.0, f2: 20.0, f3: 30.0, h1: 40.0, h2: 50.0}
+    monkeypatch.setattr(atlas, "reference_estimate", lambda sc, d, led: cost[sc])
+    begun: set = set()
+    monkeypatch.setattr(atlas, "_started", lambda sc, d, led: sc in begun)
+    ran = []
+    for _ in range(5):  # start the first scene not yet begun, as run_all does
+        nxt = next(sc for sc in atlas.scene_order(d, None) if sc not in begun)
+        begun.add(nxt)
+        ran.append(nxt)
+    assert ran[:2] == [f1, h1] and ran.index(h2) < ran.index(f3)
 
 
 # ------------------------------------------------------------- two processes on one store --

@@ -627,7 +627,8 @@ DEFER_CPU = 1800.0
 def scene_order(d: Design, led: Ledger) -> list[AtlasScene]:
     """The scenes in the order their blocks run: the started ones first (cheapest remaining
     reference first), then the others by remaining reference cost, fitted and held-out scenes
-    alternating while both remain (the planner's held-out check needs both).  A started scene
+    alternating while both remain (the planner's held-out check needs both), the group with the
+    smaller share of its scenes begun first.  A started scene
     is finished before the next one begins, so that the references converge one by one — unless
     what its reference still needs is above :data:`DEFER_CPU`: then it waits its turn among the
     scenes not started, by that cost (a box whose variance falls slower than 1/N asks for a round
@@ -639,8 +640,15 @@ def scene_order(d: Design, led: Ledger) -> list[AtlasScene]:
                  key=key.get)
     held = sorted((sc for sc in d.scenes if sc in d.held_out and sc not in started),
                   key=key.get)
+    # the group behind in its share of started scenes goes first: starting with the fitted one
+    # every time starved the held-out scenes (each fitted scene started jumps ahead of them)
+    n_fit = sum(sc not in d.held_out for sc in d.scenes)
+    n_held = len(d.scenes) - n_fit
+    begun_fit = n_fit - len(fit)
+    begun_held = n_held - len(held)
+    groups = (held, fit) if n_held and begun_held * n_fit < begun_fit * n_held else (fit, held)
     while fit or held:
-        for group in (fit, held):
+        for group in groups:
             if group:
                 out.append(group.pop(0))
     return out
