@@ -537,6 +537,119 @@ def _longest(sc: AtlasScene, n: int, d: Design, led: Ledger) -> dict | None:
     return max(docs, key=lambda x: float(x["scene"]["produce"])) if docs else None
 
 
+def _protocol(scene: dict[str, Any]) -> str:
+    """A run's scene without its length and seed: the runs of one reference size share it."""
+    return repr(sorted((k, v) for k, v in scene.items() if k not in ("produce", "seed")))
+
+
+def _protocol_index(led: Any) -> dict[str, list[dict]]:
+    """The EDMD documents of a ledger by :func:`_protocol` (empty for a ledger without
+    ``docs``)."""
+    def build():
+        out: dict[str, list[dict]] = {}
+        for doc in (getattr(led, "docs", None) or {}).values():
+            s = doc.get("scene") or {}
+            if s.get("method") == "edmd":
+                out.setdefault(_protocol(s), []).append(doc)
+        return out
+    return _memo(led, ("protocol_index",), build)
+
+
+def clean_run(doc: dict | None) -> bool:
+    """True when a usable run failed no check but, at most, a ``homogeneity`` check on
+    transverse-velocity amplitudes alone (:func:`inhomogeneous`): its numbers may join its
+    size's average.  A run that failed a steady-state, equilibration, decorrelation, ordering
+    or flow check (the short φ = 0.6 pilots, partly ordered and 4–20 % off the later runs, or a
+    single shear_rate_fit failure) is left out."""
+    if not usable(doc):
+        return False
+    failed = [c["name"] for c in doc.get("checks", []) if c.get("passed") is False]
+    return all(n == "homogeneity" for n in failed) and inhomogeneous(doc) is None
+
+
+#: runs of one size are averaged only where they agree: the χ² of their scatter about the
+#: weighted mean has at least this probability in every observable
+CONSISTENT_P = 0.01
+
+
+def runs_consistent(docs: list[dict]) -> bool:
+    """True when the runs ``docs`` of one size agree within their own errors in every atlas
+    observable (χ² probability of their scatter about the weighted mean ≥
+    :data:`CONSISTENT_P`).  Runs that disagree (a box near its instability heats slowly, so a
+    short run is cooler than a long one: φ = 0.1 e_n = 0.7, N = 2048, T 1.874, 1.890, 1.894 at
+    9 300, 38 000, 120 000 collisions per particle) are not averaged."""
+    from scipy.stats import chi2 as chi2_dist
+    for k in OBSERVABLES:
+        ve = [value(x, k) for x in docs]
+        ve = [(v, e) for v, e in ve if math.isfinite(v) and math.isfinite(e) and e > 0]
+        if len(ve) < 2:
+            continue
+        w = np.array([1.0 / e ** 2 for _, e in ve])
+        y = np.array([v for v, _ in ve])
+        m = float(np.sum(w * y) / np.sum(w))
+        if chi2_dist.sf(float(np.sum(w * (y - m) ** 2)), len(ve) - 1) < CONSISTENT_P:
+            return False
+    return True
+
+
+def combine_runs(docs: list[dict]) -> dict:
+    """One document for several runs of one size: per observable the mean weighted by each run's
+    own variance (1/σ²) and its error 1/√Σw; ``scene.produce`` the summed production,
+    ``checks`` every run's, ``cost`` the summed CPU, ``combined_runs`` the count.  One document
+    is returned as it is.  (η* is derived from the averaged T and −P_xy by :func:`value`.)"""
+    if len(docs) == 1:
+        return docs[0]
+    longest = max(docs, key=lambda x: float(x["scene"]["produce"]))
+    obs, errs = {}, {}
+    for k in OBSERVABLES:
+        if k == "eta_star":
+            continue
+        ve = [value(x, k) for x in docs]
+        ve = [(v, e) for v, e in ve if math.isfinite(v) and math.isfinite(e) and e > 0]
+        if not ve:
+            continue
+        w = np.array([1.0 / e ** 2 for _, e in ve])
+        obs[k] = float(np.sum(w * np.array([v for v, _ in ve])) / np.sum(w))
+        errs[k] = 1.0 / math.sqrt(float(np.sum(w)))
+    scene = dict(longest["scene"], produce=float(sum(float(x["scene"]["produce"])
+                                                     for x in docs)))
+    return {"scene": scene, "observables": obs, "errors": errs,
+            "status": "ok" if all(x.get("status") == "ok" for x in docs) else "warning",
+            "checks": [c for x in docs for c in x.get("checks", [])],
+            "cost": {"cpu_s": float(sum(float(x["cost"].get("cpu_s") or 0.0) for x in docs))},
+            "combined_runs": len(docs)}
+
+
+@_memoized
+def size_value(sc: AtlasScene, n: int, d: Design, led: Ledger) -> dict | None:
+    """The document a reference size enters its fit with: the variance-weighted average
+    (:func:`combine_runs`) of every clean run of the size in the store (:func:`clean_run`:
+    pilot, production rounds, check runs, homogeneity probes and runs of earlier plans alike —
+    independent runs of one box) where they agree (:func:`runs_consistent`; else the longest
+    clean run), or, where none is clean, its longest usable run that failed
+    no flow or ordering check; None where there is none (a size whose only run is a failed
+    pilot waits for its check run)."""
+    runs = [x for x in size_docs(sc, n, d, led) if usable(x)]
+    if not runs:
+        return None
+    clean = [x for x in runs if clean_run(x)]
+    if clean:
+        if runs_consistent(clean):
+            return combine_runs(clean)
+        return max(clean, key=lambda x: float(x["scene"]["produce"]))
+    steady = [x for x in runs if not flow_failures(x) and not _failed(x, ORDERING_CHECKS)]
+    return max(steady, key=lambda x: float(x["scene"]["produce"])) if steady else None
+
+
+#: checks whose failure says a run had not reached the disordered steady state
+ORDERING_CHECKS = ("ordering_Q6", "ordering_q6")
+
+
+def _failed(doc: dict, names: Iterable[str]) -> bool:
+    return any(c.get("passed") is False and c.get("name") in names
+               for c in doc.get("checks", []))
+
+
 def inhomogeneous(doc: dict | None) -> str | None:
     """Why a reference run is not a homogeneous box, or None (passed, skipped — documents
     written before the mode samples were recorded — or failed on transverse-velocity amplitudes
@@ -590,11 +703,17 @@ def probe_scene(sc: AtlasScene, n: int, d: Design, led: Ledger) -> dict | None:
 
 @_memoized
 def size_docs(sc: AtlasScene, n: int, d: Design, led: Ledger) -> list[dict]:
-    """Every finished run of one reference size: its chain and its probe (if run)."""
+    """Every finished run of one reference size: its chain, its probe (if run) and every other
+    document of the same protocol in the store (the reference's equilibration and blocks, any
+    length and seed: check runs, top-up runs, runs of an earlier size plan)."""
     out = [x for x in (led.get(s) for s in reference_chain(sc, n, d, led)[0]) if x]
     pr = probe_scene(sc, n, d, led)
     x = led.get(pr) if pr is not None else None
-    return out + ([x] if x else [])
+    out += [x] if x else []
+    seen = {id(x) for x in out}
+    key = _protocol(edmd_scene(sc, n, d.ref_equilibrate, d.pilot_produce, 0, d.n_blocks))
+    out += [x for x in _protocol_index(led).get(key, []) if id(x) not in seen]
+    return out
 
 
 def homogeneity_known(sc: AtlasScene, n: int, d: Design, led: Ledger) -> bool:
@@ -681,13 +800,34 @@ def curvature_size(sc: AtlasScene, d: Design, led: Ledger) -> int | None:
 
 def sizes_in_use(sc: AtlasScene, d: Design, led: Ledger, _base: bool = False
                  ) -> tuple[int, ...]:
-    """The sizes of :func:`size_plan` and the :func:`curvature_size` (unless ``_base``, or
-    unless its runs say it is not a uniform shear flow: then it tests nothing)."""
-    used = size_plan(sc, d, led)[0]
-    extra = None if _base else curvature_size(sc, d, led)
-    if extra and not_uniform(size_docs(sc, extra, d, led)):
-        extra = None
-    return tuple(sorted(set(used) | ({extra} if extra else set())))
+    """The sizes of :func:`size_plan`, the :func:`curvature_size` (unless ``_base``, or
+    unless its runs say it is not a uniform shear flow: then it tests nothing) and every other
+    size of the window (:func:`window_sizes`) whose clean runs are in the store and say it is a
+    uniform shear flow (a size of an earlier plan, or a curvature size whose test is over:
+    independent data of the same scene, free precision)."""
+    def compute():
+        used, dropped = size_plan(sc, d, led)
+        extra = None if _base else curvature_size(sc, d, led)
+        if extra and not_uniform(size_docs(sc, extra, d, led)):
+            extra = None
+        out = set(used) | ({extra} if extra else set())
+        if not _base:
+            for n in window_sizes(sc, d):
+                if n in out or n in dropped:
+                    continue
+                docs = size_docs(sc, n, d, led)
+                if any(clean_run(x) for x in docs) and not not_uniform(docs):
+                    out.add(n)
+        return tuple(sorted(out))
+    return _memo(led, ("sizes_in_use", sc, id(d), _base), compute)
+
+
+def window_sizes(sc: AtlasScene, d: Design) -> list[int]:
+    """Every FCC size a reference of ``sc`` may use: from max(n_lo, smallest disordered) to
+    min(n_hi, box limit)."""
+    lmax, _ = box_limit(sc.phi, sc.e_n)
+    lo = max(d.n_lo, smallest_disordered_n(sc.phi, sc.e_n)) if d.disorder_floor else d.n_lo
+    return [m for m in FCC if lo <= m <= d.n_hi and box_side(m, sc.phi) <= lmax]
 
 
 def all_reference_sizes(sc: AtlasScene, d: Design, led: Ledger) -> tuple[int, ...]:
@@ -698,11 +838,11 @@ def all_reference_sizes(sc: AtlasScene, d: Design, led: Ledger) -> tuple[int, ..
 
 def reference_docs(sc: AtlasScene, d: Design, led: Ledger, _base: bool = False
                    ) -> dict[int, dict]:
-    """Per reference size in use (:func:`sizes_in_use`) the longest usable finished run (pilot
-    or production)."""
+    """Per reference size in use (:func:`sizes_in_use`) the document it enters the fit with
+    (:func:`size_value`: the average of its clean runs)."""
     out = {}
     for n in sizes_in_use(sc, d, led, _base):
-        doc = _longest(sc, n, d, led)
+        doc = size_value(sc, n, d, led)
         if doc is not None:
             out[n] = doc
     return out
