@@ -105,7 +105,9 @@ def _lammps_recommended(sc, st, d, led):
 def planner_answers(d: atlas.Design, led: atlas.Ledger) -> tuple[dict | None, list[dict]]:
     """(the model refitted without the held-out scenes, one answer per held-out scene,
     planned observable and tolerance whose reference is extrapolated from ≥ 3 sizes and
-    :data:`REF_MARGIN` times more precise than the tolerance)."""
+    :data:`REF_MARGIN` times more precise than the tolerance).  EDMD is recommended at no box
+    larger than the largest size of the scene's reference (and of the model's data): beyond it
+    the reference says nothing of the box, which may have left uniform shear."""
     todo = []
     for sc, ref in _checkable(d, led):
         for key, ob in atlas_fit.PLANNED.items():
@@ -124,7 +126,7 @@ def planner_answers(d: atlas.Design, led: atlas.Ledger) -> tuple[dict | None, li
         return None, []
     out = []
     for sc, key, ob, tol, r in todo:
-        res = plan(sc.phi, sc.e_n, ob, tol, sc.e_t, model)
+        res = plan(sc.phi, sc.e_n, ob, tol, sc.e_t, model, n_max=max(r["sizes"]))
         out.append({"scene": sc, "observable": key, "tolerance": tol, "reference": r,
                     "answer": res, "run": recommended_scene(res["choice"], sc, d, led)})
     return model, out

@@ -5,7 +5,9 @@ extrapolated EDMD reference; ``workflows/atlas.py``) and fits the model of
 :mod:`hybridshear.planner.model` (same schema, same cost and error laws) from it, leaving out the
 held-out scenes:
 
-* EDMD: cost per particle collision κ(φ) (median over smooth runs, equilibration included); noise
+* EDMD: the largest N of its runs (``n_max``: the planner recommends no larger box, the finite-N
+  law being measured up to it); cost per particle collision κ(φ) (median over smooth runs,
+  equilibration included); noise
   amplitudes A = σ_rel √(N c) per φ, and per (φ, e_n) in ``stat_A_e_n`` (rms over runs); the
   finite-N bias c0 N^-p (1 − e_n²)/0.19 fitted to the mean over run lengths of the largest
   |relative error| over T, p, −P_xy, ν of the N < 1000 runs against the 1/N-extrapolated reference;
@@ -152,7 +154,9 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
         logc0 = float(np.mean(np.array(ys) + p_fn * np.array(xs)))
     else:
         p_fn, logc0 = base["edmd"]["finite_n"]["p"], math.log(base["edmd"]["finite_n"]["c0"])
+    sizes = [r["n_particles"] for r in ed if math.isfinite(r["n_particles"])]
     edmd = {"kappa_cpu_per_particle_collision": _table(kap, np.median), "stat_A": stat_a,
+            "n_max": int(max(sizes)) if sizes else None,
             "stat_A_e_n": stat_a_en,
             "finite_n": {"c0": float(math.exp(logc0)), "p": p_fn, "n_points": len(xs)},
             "equilibrate": EDMD_EQ, "produce_min": EDMD_CMIN}

@@ -397,17 +397,24 @@ def _budget(tol: float, sys: float) -> float:
     return (tol - abs(sys)) / CONFIDENCE
 
 
-def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False) -> Option:
-    """EDMD: over N ≥ the smallest disordered one, the cheapest (N, c) meeting ``tol``; rough
-    spheres with the measured rough/smooth cost and noise factors (:func:`rough_factors`)."""
+def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False, n_max: int | None = None
+              ) -> Option:
+    """EDMD: over N from the smallest disordered one to the largest the model's finite-N law was
+    measured at (``edmd.n_max`` of an atlas-fitted model) and ``n_max``, the cheapest (N, c)
+    meeting ``tol``; rough spheres with the measured rough/smooth cost and noise factors
+    (:func:`rough_factors`).  A box beyond the measured sizes is an extrapolation of the
+    finite-N law, and a large box may leave uniform shear (φ = 0.2: N = 5324 and 8788 missed
+    their 1 % by 2–3 % in the atlas's held-out check)."""
     a = _stat_a(model, "edmd", obs, phi, e_n)
     kap = _interp(model["edmd"]["kappa_cpu_per_particle_collision"], phi)
     factors = rough_factors(model, obs) if rough else None
     if factors is not None:
         kap, a = kap * factors[0], a * factors[1]
     nmin = smallest_disordered_n(phi, e_n)
+    caps = [int(c) for c in (model["edmd"].get("n_max"), n_max) if c]
+    top = max(min(caps), nmin) if caps else FCC_SIZES[-1]
     best, meeting = None, []
-    for n in (s for s in FCC_SIZES if s >= nmin):
+    for n in (s for s in FCC_SIZES if nmin <= s <= top):
         bias = finite_n_bias(model, phi, e_n, n)
         b = _budget(tol, bias)
         c = max(EDMD_CMIN, (a / b) ** 2 / n) if b > 0 else EDMD_CMIN * 100
@@ -554,7 +561,7 @@ def _rows_of(rows: list[dict[str, Any]], method: str) -> list[dict[str, Any]]:
 
 
 def plan(phi: float, e_n: float, observable: str, tolerance: float, e_t: float = -1.0,
-         model: dict | None = None) -> dict[str, Any]:
+         model: dict | None = None, n_max: int | None = None) -> dict[str, Any]:
     """The planner's answer as a ``hybridshear.plan/1`` document.
 
     Parameters
@@ -567,6 +574,9 @@ def plan(phi: float, e_n: float, observable: str, tolerance: float, e_t: float =
         Relative error wanted, 0 < tolerance < 1.
     model
         A model document (default: the shipped one).
+    n_max
+        Largest EDMD box (particles) to recommend, besides the model's own ``edmd.n_max``
+        (None: no further cap).
 
     Returns
     -------
@@ -593,7 +603,7 @@ def plan(phi: float, e_n: float, observable: str, tolerance: float, e_t: float =
     if phi < PHI_MIN_EDMD and observable == "D":
         raise SceneError(f"phi={phi!r} is invalid: allowed {PHI_MIN_EDMD} <= phi < 0.64 for "
                          "observable D (EDMD only)")
-    opts = ([plan_edmd(model, phi, e_n, observable, tolerance, rough=not smooth)]
+    opts = ([plan_edmd(model, phi, e_n, observable, tolerance, rough=not smooth, n_max=n_max)]
             if phi >= PHI_MIN_EDMD else [])
     if observable != "D":
         opts.append(plan_lammps(model, phi, e_n, observable, tolerance))

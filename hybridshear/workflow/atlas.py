@@ -126,6 +126,9 @@ class Design:
     check_tolerances: tuple[float, ...] = (0.01, 0.05)  #: of the planner's held-out check
     disorder_floor: bool = True    #: raise n_lo to the smallest disordered N
     probe_produce: float = 5000.0  #: longest homogeneity probe (collisions per particle)
+    #: production after the first round is allocated over the sizes by the variance of the
+    #: extrapolated value (:func:`topup_plan`), not per size by rounds
+    allocate: bool = True
 
 
 def _grid(phis, e_ns, e_t=-1.0):
@@ -485,7 +488,10 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
     mean falls as 1/(N c)); each later round (up to ``d.rounds`` productions) is sized from the
     longest finished run of that size.  The chain stops when its runs say the box is not a
     uniform shear flow (:func:`not_uniform`: a longer run would only measure that other state
-    more precisely; the size is dropped, :func:`size_plan`).  A run that failed a check of
+    more precisely; the size is dropped, :func:`size_plan`).  With ``d.allocate`` the rounds
+    after the first production stop here unless their run is in the store or under way (a
+    checkpoint): what the reference still needs is then allocated over the sizes by
+    :func:`topup_plan`.  A run that failed a check of
     :data:`CONFIRM_CHECKS` once is followed by a check run of the same length (one more than
     ``d.rounds`` if need be), even where its error is small enough: that run decides.  Nothing
     runs at N > N0 before the pilot."""
@@ -521,6 +527,9 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
                             d.pilot_produce, d.max_produce)
         prod = nxt
         s = edmd_scene(sc, n, d.ref_equilibrate, prod, _seed(sc, n, rnd), d.n_blocks)
+        if (d.allocate and rnd >= 2 and doc is not None and not pending
+                and led.get(s) is None and not _has_checkpoint(led, s)):
+            return chain, None, True   # later production: topup_plan allocates it
         chain.append(s)
         doc = led.get(s)
         if doc is None:
@@ -529,6 +538,12 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
             return chain, None, True   # a failed reference run: not retried
         docs.append(doc)
     return chain, None, True
+
+
+def _has_checkpoint(led: Any, scene: dict) -> bool:
+    """True when the store behind ``led`` holds a checkpoint of ``scene`` (a run under way)."""
+    store = getattr(led, "store", None)
+    return bool(store is not None and store.checkpoint_path(scene_hash(scene)).exists())
 
 
 def _longest(sc: AtlasScene, n: int, d: Design, led: Ledger) -> dict | None:
@@ -889,26 +904,183 @@ def kappa(doc: dict) -> float:
         s["n_particles"] * (s["equilibrate"] + s["produce"]))
 
 
+def scene_kappa(sc: AtlasScene, d: Design, led: Ledger) -> float | None:
+    """CPU seconds per particle collision of the scene's reference runs longer than the pilot
+    (median; the pilot's where none is: a short run carries the start-up, 4–5 × the cost per
+    collision of a long one at φ = 0.6), None before the pilot ran."""
+    ks = [kappa(x) for n in all_reference_sizes(sc, d, led) for x in size_docs(sc, n, d, led)
+          if usable(x) and float(x["scene"]["produce"]) > d.pilot_produce
+          and x["cost"].get("cpu_s")]
+    if ks:
+        return float(np.median(ks))
+    sizes = reference_sizes(sc, d)
+    pilot = led.get(edmd_scene(sc, sizes[0], d.ref_equilibrate, d.pilot_produce,
+                               _seed(sc, sizes[0], 0), d.n_blocks)) if sizes else None
+    return kappa(pilot) if usable(pilot) else None
+
+
 def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
-    """Estimated CPU seconds still needed by the reference of ``sc``: each next run at the cost
-    per particle collision of the scene's pilot; inf while the pilot is missing."""
+    """Estimated CPU seconds still needed by the reference of ``sc``: each next run of a chain
+    and each probe at the scene's cost per particle collision (:func:`scene_kappa`), plus the
+    whole :func:`topup_plan` from the data as they are (an upper estimate while chain runs are
+    still to come); inf while the pilot is missing."""
     total = 0.0
     sizes = reference_sizes(sc, d)
     if not sizes:
         return 0.0
-    pilot = None
+    chain0 = reference_chain(sc, sizes[0], d, led)[0]
+    if not chain0 or led.get(chain0[0]) is None:
+        return math.inf
+    kap = scene_kappa(sc, d, led)
+    if kap is None:
+        return math.inf
     for n in (sizes[0],) + tuple(m for m in sizes_in_use(sc, d, led) if m != sizes[0]):
         chain, nxt, done = reference_chain(sc, n, d, led)
-        if n == sizes[0]:
-            if not chain or led.get(chain[0]) is None:
-                return math.inf
-            pilot = led.get(chain[0])
         if done or nxt is None:
             continue
-        total += kappa(pilot) * n * (d.ref_equilibrate + float(nxt["produce"]))
+        total += kap * n * (d.ref_equilibrate + float(nxt["produce"]))
     for pr in probes_needed(sc, d, led):
-        total += kappa(pilot) * pr["n_particles"] * (d.ref_equilibrate + float(pr["produce"]))
+        total += kap * pr["n_particles"] * (d.ref_equilibrate + float(pr["produce"]))
+    plan_ = topup_plan(sc, d, led, waiting=True)
+    if plan_ is not None:
+        total += plan_["cpu_s"]
     return total
+
+
+#: a reference whose :func:`topup_plan` needs more CPU seconds than this plans no top-up (it is
+#: reported as not reachable within the atlas's budget)
+TOPUP_MAX_CPU = 3.0e4
+
+
+def _intercept_variance(ns: list[int], var: list[float], degree: int) -> float:
+    """Variance of v∞ of the weighted least-squares fit v∞ + b/N (+ c/N²) with per-size
+    variances ``var``."""
+    x = 1.0 / np.asarray(ns, float)
+    a = np.vstack([x ** j for j in range(degree + 1)]).T
+    w = 1.0 / np.asarray(var, float)
+    return float(np.linalg.inv(a.T @ (a * w[:, None]))[0, 0])
+
+
+def allocate(ns: list[int], var: dict[str, list[float]], amp: dict[str, list[float]],
+             kap: list[float], target: dict[str, float], degree: int = 1,
+             max_cpu: float = math.inf) -> dict[int, float] | None:
+    """The cheapest extra production (collisions per particle, per size) after which the
+    extrapolated value of every observable has a variance ≤ ``target[k]``: greedy, in steps of
+    CPU, each to the size that lowers max_k Var_k/target_k the most per CPU second.
+
+    ``var[k]`` are the per-size variances now, ``amp[k]`` the per-size variance × collisions
+    (N c σ², σ² falling as 1/(N c)), ``kap`` the CPU seconds per particle collision.  The
+    variance of v∞ depends on how the CPU is spread over 1/N, not on N (σ² ∝ 1/(N c) at a cost
+    ∝ N c): the optimum puts most of it at the largest box, whose value the intercept rests on
+    (the Elfving design of an extrapolation: the share at each end ∝ the other end's 1/N).
+    None when more than ``max_cpu`` would be needed."""
+    keys = list(var)
+
+    def worst(extra):
+        out = 0.0
+        for k in keys:
+            v = [1.0 / (1.0 / var[k][i] + ns[i] * extra[i] / amp[k][i]) for i in range(len(ns))]
+            out = max(out, _intercept_variance(ns, v, degree) / target[k])
+        return out
+
+    extra = [0.0] * len(ns)
+    w = worst(extra)
+    if w <= 1.0:
+        return {}
+    step = 1.0          # CPU s; doubled until the walk takes at most ~200 steps
+    while True:
+        extra, spent, cur = [0.0] * len(ns), 0.0, w
+        for _ in range(400):
+            if cur <= 1.0:
+                break
+            best = None
+            for i in range(len(ns)):
+                t = list(extra)
+                t[i] += step / (kap[i] * ns[i])
+                v = worst(t)
+                if best is None or v < best[0]:
+                    best = (v, i, t)
+            cur, _, extra = best
+            spent += step
+            if spent > max_cpu:
+                return None
+        if cur <= 1.0:
+            return {n: c for n, c in zip(ns, extra) if c > 0}
+        step *= 2.0
+
+
+def topup_plan(sc: AtlasScene, d: Design, led: Ledger, waiting: bool = False
+               ) -> dict[str, Any] | None:
+    """The extra production that brings the reference of ``sc`` to ``d.target``, allocated
+    over its sizes (:func:`allocate`, each size's variance and cost per collision measured on
+    its own runs), or None: ``{"produce": {N: the next run's collisions per particle},
+    "total_produce": {N: all of it}, "runs": {N: runs of at most d.max_produce}, "cpu_s": …}``.
+
+    Planned (``d.allocate``) once every chain is done and no probe is pending, for a reference
+    that is extrapolated (a line or a curvature fit) from ≥ 3 sizes, lies on its line (χ²
+    probability ≥ :data:`FIT_P_MIN` in every observable) and is above its target; not where
+    the allocation would exceed :data:`TOPUP_MAX_CPU` (times ``d.safety``).  ``waiting``:
+    the allocation from the data as they are, while chains or probes are still to run (the
+    cost estimate's)."""
+    return _memo(led, ("topup_plan", sc, id(d), waiting),
+                 lambda: _topup_plan(sc, d, led, waiting))
+
+
+def _topup_plan(sc: AtlasScene, d: Design, led: Ledger, waiting: bool) -> dict[str, Any] | None:
+    if not d.allocate:
+        return None
+    ref = reference(sc, d, led)
+    if not ref or all(r["converged"] for r in ref.values()):
+        return None
+    if any(r["reference_kind"] == KIND_FINITE or r["fit_p"] < FIT_P_MIN
+           or r["n_sizes"] < min(3, d.n_sizes) for r in ref.values()):
+        return None
+    used = sizes_in_use(sc, d, led)
+    if not waiting and (not all(reference_chain(sc, n, d, led)[2] for n in used)
+                        or probes_needed(sc, d, led)):
+        return None
+    docs = reference_docs(sc, d, led)
+    ns = sorted(docs)
+    if len(ns) < min(3, d.n_sizes):
+        return None
+    kap, var, amp, target = [], {}, {}, {}
+    for n in ns:
+        runs = [x for x in size_docs(sc, n, d, led) if clean_run(x)
+                and x["cost"].get("cpu_s")] or [docs[n]]
+        kap.append(sum(float(x["cost"]["cpu_s"]) for x in runs)
+                   / sum(n * (float(x["scene"]["equilibrate"]) + float(x["scene"]["produce"]))
+                         for x in runs))
+    for k, r in ref.items():
+        if r["reference_kind"] not in (KIND_LINE, KIND_QUADRATIC):
+            return None
+        vs = [value(docs[n], k) for n in ns]
+        if not all(math.isfinite(v) and math.isfinite(e) and e > 0 for v, e in vs):
+            return None
+        var[k] = [e ** 2 for _, e in vs]
+        amp[k] = [e ** 2 * n * float(docs[n]["scene"]["produce"])
+                  for (_, e), n in zip(vs, ns)]
+        target[k] = (d.target * abs(r["value"])) ** 2
+    degree = 2 if any(r["reference_kind"] == KIND_QUADRATIC for r in ref.values()) else 1
+    alloc = allocate(ns, var, amp, kap, target, degree, TOPUP_MAX_CPU / d.safety)
+    if not alloc:
+        return None
+    total = {n: _round_up(c * d.safety, d.pilot_produce, math.inf) for n, c in alloc.items()}
+    runs = {n: math.ceil(c / d.max_produce) for n, c in total.items()}
+    cpu = sum(kap[ns.index(n)] * n * (runs[n] * d.ref_equilibrate + c)
+              for n, c in total.items())
+    return {"produce": {n: min(c, d.max_produce) for n, c in total.items()},
+            "total_produce": total, "runs": runs, "cpu_s": cpu}
+
+
+def topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
+    """The next run of :func:`topup_plan`: its largest allocation (in CPU), with a seed of its
+    own (the number of runs the size has)."""
+    plan_ = topup_plan(sc, d, led)
+    if not plan_:
+        return None
+    n = max(plan_["total_produce"], key=lambda m: m * plan_["total_produce"][m])
+    return edmd_scene(sc, n, d.ref_equilibrate, plan_["produce"][n],
+                      _seed(sc, n, "topup", len(size_docs(sc, n, d, led))), d.n_blocks)
 
 
 def pilot_estimate(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float] | None:
@@ -956,6 +1128,10 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
     for pr in probes_needed(sc, d, led):
         out["reference"].append(Task("edmd", pr, f"{sc.name} homogeneity probe N="
                                      f"{pr['n_particles']} c={pr['produce']:g}", ()))
+    top = topup_scene(sc, d, led)
+    if top is not None and led.get(top) is None:
+        out["reference"].append(Task("edmd", top, f"{sc.name} reference N="
+                                     f"{top['n_particles']} c={top['produce']:g} (top-up)", ()))
     for s in d.edmd:
         sd = edmd_scene(sc, s["n"], s["equilibrate"], s["produce"], _seed(sc, "edmd", s["n"],
                                                                          s["produce"]), 20)
