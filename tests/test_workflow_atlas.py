@@ -480,7 +480,8 @@ def test_a_box_nearing_its_instability_gets_a_finite_box_reference():
     t = ref["T"]
     assert t["reference_kind"] == atlas.KIND_FINITE and t["reference_size"] == 4000
     assert t["value"] == pytest.approx(tfun(4000), rel=1e-12)
-    assert t["error"] == pytest.approx(1e-3 * tfun(4000), rel=1e-12)
+    # its run and its homogeneity probe (one box, two seeds) are averaged: error 1/√2 of one's
+    assert t["error"] == pytest.approx(1e-3 * tfun(4000) / math.sqrt(2.0), rel=1e-12)
     assert t["L_over_Lc"] == pytest.approx(atlas.box_side(4000, 0.1) / lc, rel=1e-12)
     assert t["L_over_Lc"] <= atlas.BOX_SAFETY
     assert t["converged"] and t["homogeneity_verified"]

@@ -826,12 +826,14 @@ def sizes_in_use(sc: AtlasScene, d: Design, led: Ledger, _base: bool = False
         if extra and not_uniform(size_docs(sc, extra, d, led)):
             extra = None
         out = set(used) | ({extra} if extra else set())
-        if not _base:
+        index = _protocol_index(led)
+        if not _base and index:
             for n in window_sizes(sc, d):
-                if n in out or n in dropped:
+                key = _protocol(edmd_scene(sc, n, d.ref_equilibrate, d.pilot_produce, 0,
+                                           d.n_blocks))
+                if n in out or n in dropped or not any(clean_run(x) for x in index.get(key, [])):
                     continue
-                docs = size_docs(sc, n, d, led)
-                if any(clean_run(x) for x in docs) and not not_uniform(docs):
+                if not not_uniform(size_docs(sc, n, d, led)):
                     out.add(n)
         return tuple(sorted(out))
     return _memo(led, ("sizes_in_use", sc, id(d), _base), compute)
