@@ -1,0 +1,100 @@
+"""The atlas's reference rules (hybridshear.workflow.atlas): runs of one size averaged, the
+production allocated over the sizes by the variance of the extrapolated value, and the planner's
+EDMD boxes capped at the measured sizes."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hybridshear.planner.model import load_model, plan
+from hybridshear.sweep.store import scene_hash
+from hybridshear.workflow import atlas
+
+
+def _doc(sc, n, produce, seed, t, rel, checks=()):
+    s = atlas.edmd_scene(sc, n, atlas.FULL.ref_equilibrate, produce, seed, atlas.FULL.n_blocks)
+    obs = {"T": t, "pressure": 2.0 * t, "shear_stress": 0.3, "nu": 0.5}
+    return {"scene": s, "status": "warning" if checks else "ok", "observables": obs,
+            "errors": {k: rel * v for k, v in obs.items()}, "cost": {"cpu_s": 1.0},
+            "checks": [{"name": c, "passed": False, "why": c} for c in checks]}
+
+
+class _Store:
+    """A ledger over a few documents (any protocol): ``docs`` by key, as the real one."""
+
+    def __init__(self, docs):
+        self.docs = {scene_hash(x["scene"]): x for x in docs}
+        self.memo: dict = {}
+
+    def get(self, s):
+        return self.docs.get(scene_hash(s))
+
+
+def test_runs_of_one_size_are_averaged_by_their_own_variance():
+    sc = atlas.AtlasScene(0.4, 0.8)
+    a = _doc(sc, 1372, 9000.0, 11, 1.000, 0.002)
+    b = _doc(sc, 1372, 3000.0, 12, 1.004, 0.004)       # a check run, 1 σ off
+    pilot = _doc(sc, 1372, 1000.0, 13, 1.20, 0.01, ("ordering_Q6", "shear_rate_fit"))
+    assert atlas.clean_run(a) and not atlas.clean_run(pilot)
+    v = atlas.size_value(sc, 1372, atlas.FULL, _Store([a, b, pilot]))
+    w = np.array([1 / (0.002 * 1.000) ** 2, 1 / (0.004 * 1.004) ** 2])   # σ = rel × value
+    mean = float(np.dot(w, [1.000, 1.004]) / w.sum())
+    t, e = atlas.value(v, "T")
+    assert t == pytest.approx(mean, rel=1e-12)                 # the transient pilot left out
+    assert e == pytest.approx(1 / math.sqrt(w.sum()), rel=1e-12)
+    assert e < 0.002 and v["combined_runs"] == 2 and v["scene"]["produce"] == 12000.0
+    # runs that disagree (6 σ) are not averaged: the longest stands
+    c = _doc(sc, 1372, 3000.0, 12, 1.030, 0.004)
+    assert not atlas.runs_consistent([a, c])
+    assert atlas.size_value(sc, 1372, atlas.FULL, _Store([a, c])) is a
+    # a size whose only run failed a flow check waits for its check run
+    assert atlas.size_value(sc, 1372, atlas.FULL, _Store([pilot])) is None
+
+
+def test_allocation_of_an_extrapolation_is_the_two_point_optimum():
+    """With no data yet and equal noise per collision, the cheapest production for v∞ of
+    v∞ + b/N from N = 500 and 4000 puts the share x_other/(x_a + x_b) of the CPU at each end
+    (x = 1/N: 8/9 at the large box) and costs A²κ((x_a + x_b)/(x_a − x_b))²/Var (Elfving's
+    c-optimal design of an extrapolation to x = 0)."""
+    ns, amp, kap, target = [500, 4000], 2.0e3, 5e-7, (0.002) ** 2
+    alloc = atlas.allocate(ns, {"T": [1e6, 1e6]}, {"T": [amp, amp]}, [kap, kap],
+                           {"T": target})
+    cpu = {n: kap * n * c for n, c in alloc.items()}
+    total = sum(cpu.values())
+    xa, xb = 1 / 500, 1 / 4000
+    assert cpu[4000] / total == pytest.approx(xa / (xa + xb), abs=0.02)
+    assert total == pytest.approx(amp * kap * ((xa + xb) / (xa - xb)) ** 2 / target, rel=0.03)
+    # equal CPU at the two sizes needs more for the same variance
+    half = [total / 2 / (kap * n) for n in ns]
+    var_equal = atlas._intercept_variance(ns, [amp / (n * c) for n, c in zip(ns, half)], 1)
+    assert var_equal > 1.3 * target
+
+
+def test_the_chain_leaves_later_rounds_to_the_allocation():
+    sc = atlas.AtlasScene(0.4, 0.8)
+    d = atlas.FULL
+    n0 = atlas.reference_sizes(sc, d)[0]
+    pilot = _doc(sc, n0, d.pilot_produce, atlas._seed(sc, n0, 0), 1.0, 0.05)
+    first = atlas.reference_chain(sc, n0, d, _Store([pilot]))[1]
+    r1 = _doc(sc, n0, first["produce"], first["seed"], 1.0, 0.01)   # still far above target
+    import dataclasses
+    rounds = dataclasses.replace(d, allocate=False)
+    assert atlas.reference_chain(sc, n0, rounds, _Store([pilot, r1]))[1] is not None
+    chain, nxt, done = atlas.reference_chain(sc, n0, d, _Store([pilot, r1]))
+    assert nxt is None and done and len(chain) == 2
+
+
+def test_the_planner_recommends_no_box_beyond_the_measured_sizes():
+    model = load_model()
+    free = plan(0.2, 0.8, "T", 0.002, model=model)
+    ed = [o for o in [free["choice"]] + free["alternatives"] if o["method"] == "edmd"][0]
+    assert ed["settings"]["n_particles"] > 4000          # uncapped it goes to large boxes
+    capped = plan(0.2, 0.8, "T", 0.002, model=model, n_max=4000)
+    ed = [o for o in [capped["choice"]] + capped["alternatives"] if o["method"] == "edmd"][0]
+    assert ed["settings"]["n_particles"] <= 4000
+    own = dict(model, edmd=dict(model["edmd"], n_max=2048))
+    ed = [o for o in [plan(0.2, 0.8, "T", 0.002, model=own)["choice"]]
+          + plan(0.2, 0.8, "T", 0.002, model=own)["alternatives"] if o["method"] == "edmd"][0]
+    assert ed["settings"]["n_particles"] <= 2048
