@@ -922,20 +922,27 @@ def scene_kappa(sc: AtlasScene, d: Design, led: Ledger) -> float | None:
 
 
 def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
-    """Estimated CPU seconds still needed by the reference of ``sc``: each next run of a chain
-    and each probe at the scene's cost per particle collision (:func:`scene_kappa`), plus the
-    whole :func:`topup_plan` from the data as they are (an upper estimate while chain runs are
-    still to come); inf while the pilot is missing."""
+    """Estimated CPU seconds still needed by the reference of ``sc``
+    (:func:`reference_estimate_parts`, summed)."""
+    return sum(reference_estimate_parts(sc, d, led))
+
+
+def reference_estimate_parts(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float]:
+    """(CPU seconds of the next run of every chain and of every probe, at the scene's cost per
+    particle collision (:func:`scene_kappa`) — sized from the pilot's variance; CPU seconds of
+    the whole :func:`topup_plan` from the data as they are — sized from the runs' own variance,
+    an upper estimate while chain runs are still to come); (inf, 0) while the pilot is
+    missing."""
     total = 0.0
     sizes = reference_sizes(sc, d)
     if not sizes:
-        return 0.0
+        return 0.0, 0.0
     chain0 = reference_chain(sc, sizes[0], d, led)[0]
     if not chain0 or led.get(chain0[0]) is None:
-        return math.inf
+        return math.inf, 0.0
     kap = scene_kappa(sc, d, led)
     if kap is None:
-        return math.inf
+        return math.inf, 0.0
     for n in (sizes[0],) + tuple(m for m in sizes_in_use(sc, d, led) if m != sizes[0]):
         chain, nxt, done = reference_chain(sc, n, d, led)
         if done or nxt is None:
@@ -944,9 +951,7 @@ def reference_estimate(sc: AtlasScene, d: Design, led: Ledger) -> float:
     for pr in probes_needed(sc, d, led):
         total += kap * pr["n_particles"] * (d.ref_equilibrate + float(pr["produce"]))
     plan_ = topup_plan(sc, d, led, waiting=True)
-    if plan_ is not None:
-        total += plan_["cpu_s"]
-    return total
+    return total, (plan_["cpu_s"] if plan_ is not None else 0.0)
 
 
 #: a reference whose :func:`topup_plan` needs more CPU seconds than this plans no top-up (it is
@@ -1088,7 +1093,9 @@ def topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
 def pilot_estimate(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float] | None:
     """(CPU seconds of the first production round of every size as the pilot predicted it, CPU
     seconds all production rounds took) for a scene whose reference runs are all done; None
-    otherwise.  Their ratio measures how far the pilot's per-block variance underestimates."""
+    otherwise.  Their ratio measures how far the pilot's per-block variance underestimates (the
+    prediction at the cost per collision of the scene's long runs, :func:`scene_kappa`: the
+    pilot's own carries its start-up)."""
     sizes = reference_sizes(sc, d)
     if not sizes:
         return None
@@ -1100,11 +1107,12 @@ def pilot_estimate(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float
         return None
     per = d.target / inflation(sizes)
     c0 = needed_produce(pilot, per, d.safety, d.max_produce)
+    kap = scene_kappa(sc, d, led) or kappa(pilot)
     pred, actual = 0.0, 0.0
     for n, (chain, _, _) in zip(sizes, chains):
         c = c0 if n == sizes[0] else _round_up(c0 * sizes[0] / n, d.pilot_produce, d.max_produce)
         if n != sizes[0] or rel_se(pilot) > per:
-            pred += kappa(pilot) * n * (d.ref_equilibrate + c)
+            pred += kap * n * (d.ref_equilibrate + c)
         runs = chain[1:] if n == sizes[0] else chain
         actual += sum(float((led.get(s) or {}).get("cost", {}).get("cpu_s") or 0.0)
                       for s in runs)
@@ -1544,14 +1552,21 @@ def scene_points(sc: AtlasScene, d: Design, led: Ledger) -> list[tuple[str, str,
         if doc:
             out.append(("theory", _LABEL["theory"]({}), doc, False))
     for n in sorted(set(reference_sizes(sc, d)) | set(all_reference_sizes(sc, d, led))):
+        seen = set()
         for s in reference_chain(sc, n, d, led)[0]:
             doc = led.get(s)
             if doc:
+                seen.add(id(doc))
                 out.append(("edmd", _LABEL["edmd"](s) + " (ref. size)", doc, True))
         pr = probe_scene(sc, n, d, led)
         doc = led.get(pr) if pr is not None else None
         if doc:
+            seen.add(id(doc))
             out.append(("edmd", _LABEL["edmd"](pr) + " (homogeneity probe)", doc, True))
+        for doc in size_docs(sc, n, d, led):   # top-up runs, runs of earlier plans
+            if id(doc) not in seen:
+                seen.add(id(doc))
+                out.append(("edmd", _LABEL["edmd"](doc["scene"]) + " (ref. size)", doc, True))
     for s in d.edmd:
         sd = edmd_scene(sc, s["n"], s["equilibrate"], s["produce"],
                         _seed(sc, "edmd", s["n"], s["produce"]), 20)
@@ -1708,9 +1723,12 @@ def cost_summary(d: Design, led: Ledger, lammps: bool = True) -> dict[str, Any]:
     unknown = 0
     planned = 0
     order = []
+    remain_top = 0.0
     for sc in d.scenes:
-        est = reference_estimate(sc, d, led)
+        chain_part, top_part = reference_estimate_parts(sc, d, led)
+        est = chain_part + top_part
         remain_ref += est
+        remain_top += top_part
         st = scene_tasks(sc, d, led)
         pilot = None
         sizes = reference_sizes(sc, d)
@@ -1737,6 +1755,7 @@ def cost_summary(d: Design, led: Ledger, lammps: bool = True) -> dict[str, Any]:
         order.append((sc.name, est, other))
     order.sort(key=lambda x: x[1])
     return {"spent_cpu_s": spent, "remaining_reference_cpu_s": remain_ref,
+            "remaining_topup_cpu_s": remain_top,
             "remaining_other_cpu_s": remain_other, "points_done": done,
             "points_still_planned": planned, "points_of_unknown_cost": unknown,
             "documents": len(led.docs),

@@ -84,7 +84,11 @@ def progress(d: atlas.Design, led: atlas.Ledger, lammps: bool) -> dict[str, Any]
     cs["pilot_underestimate_factor"] = factor
     cs["pilot_underestimate_scenes"] = len(ratios)
     cs["remaining_reference_cpu_s_raw"] = cs["remaining_reference_cpu_s"]
-    cs["remaining_reference_cpu_s"] *= max(factor, 1.0)
+    # the pilot's underestimate applies to the runs sized from the pilot, not to the top-ups
+    # (sized from the runs' own variance)
+    top = cs.get("remaining_topup_cpu_s", 0.0)
+    cs["remaining_reference_cpu_s"] = (cs["remaining_reference_cpu_s"] - top) * max(factor, 1.0) \
+        + top
     remain = cs["remaining_reference_cpu_s"] + cs["remaining_other_cpu_s"]
     ref_done = sum(1 for sc in d.scenes
                    if all(r.get("converged") for r in atlas.reference(sc, d, led).values())
