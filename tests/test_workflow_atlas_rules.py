@@ -98,3 +98,27 @@ def test_the_planner_recommends_no_box_beyond_the_measured_sizes():
     ed = [o for o in [plan(0.2, 0.8, "T", 0.002, model=own)["choice"]]
           + plan(0.2, 0.8, "T", 0.002, model=own)["alternatives"] if o["method"] == "edmd"][0]
     assert ed["settings"]["n_particles"] <= 2048
+
+
+def test_a_reference_above_target_gets_its_top_up_mostly_at_the_largest_box():
+    """Every size has its pilot-sized first round, the 1/N line holds, the extrapolated value
+    is above target: the next run is a top-up at the largest size (equal noise per collision)."""
+    sc = atlas.AtlasScene(0.4, 0.8)
+    d = atlas.FULL
+    sizes = atlas.reference_sizes(sc, d)
+    n0 = sizes[0]
+    docs = [_doc(sc, n0, d.pilot_produce, atlas._seed(sc, n0, 0), 1.0 + 3.0 / n0, 0.05)]
+    for n in sizes:
+        nxt = atlas.reference_chain(sc, n, d, _Store(docs))[1]
+        c = float(nxt["produce"])
+        # the pilot asked for N c ≈ const; the runs came out at 0.4 % each (noisier than it said)
+        docs.append(_doc(sc, n, c, nxt["seed"], 1.0 + 3.0 / n, 0.004))
+    led = _Store(docs)
+    assert all(atlas.reference_chain(sc, n, d, led)[2] for n in sizes)
+    ref = atlas.reference(sc, d, led)
+    assert not ref["T"]["converged"] and ref["T"]["fit_p"] > atlas.FIT_P_MIN
+    plan_ = atlas.topup_plan(sc, d, led)
+    cpu = {n: n * c for n, c in plan_["total_produce"].items()}
+    assert max(cpu, key=cpu.get) == max(sizes)
+    assert atlas.topup_scene(sc, d, led)["n_particles"] == max(sizes)
+    assert "(top-up)" in atlas.scene_tasks(sc, d, led)["reference"][-1].what

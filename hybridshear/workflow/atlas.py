@@ -24,6 +24,11 @@ figures in :mod:`hybridshear.workflow.atlas_figures`).
   without low-k mode samples get a homogeneity probe (:func:`probes_needed`) where the reference
   lies off its 1/N line or is a finite box; three homogeneous sizes off their line get a fourth
   (:func:`curvature_size`).
+* :func:`size_value` — what a size enters the fit with: the variance-weighted average of every
+  clean run of it in the store (chain, check runs, probes, top-ups, runs of earlier plans) where
+  they agree (:func:`runs_consistent`); :func:`topup_plan` — the production after the first round,
+  allocated over the sizes to the variance of the extrapolated value (:func:`allocate`: most of
+  it at the largest box), each size's noise and cost measured on its own runs.
 * :func:`reference` — per scene and observable the reference (``reference_kind``): the 1/N
   extrapolation of the sizes in use (weighted least squares, :func:`extrapolate`) with its
   standard error and χ²; the v∞ + b/N + c/N² fit (:func:`extrapolate2`) where four sizes or more
