@@ -4,15 +4,23 @@ timed points.
 The sweep is :func:`kumaran2009.table2_scenes` of the full protocol: N = 500, 2×10⁴ + 2×10⁴
 collisions per particle, smooth and rough (e_t = 1) families at every e_n from φ = 0.40 up to the
 paper's φ_max.  ``REPS`` representative points (per contact model, φ at spread quantiles of that
-model's points, the families taken in turn) are run as the sweep runs them (``Simulation.run``:
-equilibration plain, production with the accumulators, blocks and checks on), but ``--per``
-collisions per particle in each phase (default 2000 + 2000).  Each point's CPU seconds per
-collision (this process's CPU time: the single-core cost on a shared machine) then stands for
-every sweep point of its contact model whose φ is nearest (ties: nearest e_n), times that point's
-collisions ((equilibrate + produce) N/2); the sum is the estimate.  Printed: the representatives
-with their cost, how many sweep points each stands for, the scaled total, and the CPU seconds the
-sweep's store recorded for the points it holds (``--store-csv``, the sweep's ``points.csv``), as
-a cross-check of the scaling.
+model's points, the families taken in turn) are run as the sweep runs them (``Simulation.run``
+with its checkpoint every produce/10, then the result written to a store: equilibration plain,
+production with the accumulators, blocks, mode samples and checks on), but ``--per`` collisions
+per particle in each phase (default 2000 + 2000).  Each point's CPU time (this process's: the
+single-core cost on a shared machine) is split into the event loop's (the kernel calls) and the
+rest.  The rest is per run, not per collision: the start, 21 checkpoints, 80 mode samples, 20
+block closes, the checks and the store write do not grow with the run length (the interval of
+each scales with it).  Each representative stands for every sweep point of its contact model
+whose φ is nearest (ties: nearest e_n); the estimate is the sum over the sweep's points of
+(its representative's kernel CPU s per collision) × (its collisions, (equilibrate + produce) N/2)
++ (its representative's per-run CPU s).  Printed: the representatives with their cost, how many
+sweep points each stands for, the estimate, the same with the whole CPU scaled by the collisions
+(``linear``: the estimate of earlier versions of this tool, which counts the per-run part once
+per ``--per`` stretch, about ten times at the default), and the CPU seconds the sweep's store
+recorded for the points it holds (``--store-csv``, the sweep's ``points.csv``), as a cross-check.
+With ``--per 20000`` the points run at the protocol's full length and the two estimates agree
+up to the per-call overhead of the kernel's calls (about 30 µs each, 10 times more calls).
 
 ``--base DIR``: also time a second engine version (a copy of the package renamed
 ``hybridshear_base``, made as ``tools/edmd_ab.py`` says) in the same process, the two versions
@@ -28,6 +36,7 @@ import importlib.util
 import math
 import statistics as st
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -77,21 +86,37 @@ def collisions(s) -> float:
     return (s.equilibrate + s.produce) * s.n_particles / 2.0
 
 
-def time_point(simulation_cls, scene_cls, scene, per: float) -> tuple[float, int]:
-    """CPU seconds and collisions of one run of ``scene`` shortened to ``per`` + ``per``
-    collisions per particle (the sweep's blocks and accounting otherwise)."""
+def time_point(simulation_cls, scene_cls, store_cls, scene, per: float
+               ) -> tuple[float, float, int]:
+    """CPU seconds in all and in the event loop, and collisions, of one run of ``scene``
+    shortened to ``per`` + ``per`` collisions per particle, as the sweep runs it (its blocks,
+    accounting, checkpoints, mode samples and checks otherwise; the document written to a
+    store)."""
     d = scene.to_dict()
     d.update(equilibrate=per, produce=per)
     sim = simulation_cls(scene_cls.from_dict(d))
-    c0 = time.process_time()
-    doc = sim.run(progress=False)
-    cpu = time.process_time() - c0
+    kern = [0.0]
+    events = sim._events
+
+    def timed(*a, **kw):   # the kernel calls of this run (every version calls them so)
+        c = time.process_time()
+        try:
+            return events(*a, **kw)
+        finally:
+            kern[0] += time.process_time() - c
+
+    sim._events = timed
+    with tempfile.TemporaryDirectory() as tmp:
+        c0 = time.process_time()
+        doc = sim.run(progress=False, checkpoint=Path(tmp) / "point.ck")
+        store_cls(Path(tmp) / "store").write("point", doc)
+        cpu = time.process_time() - c0
     # the checks may warn on so short a run (its steadiness and decorrelation are not the
     # point here); a run that did not finish is an error
     if doc.get("status") not in ("ok", "warning"):
         raise SystemExit(f"point phi={scene.phi} e_n={scene.e_n} e_t={scene.e_t}: run ended "
                          f"{doc.get('status')} ({doc.get('reason')})")
-    return cpu, int(sim.collisions)
+    return cpu, kern[0], int(sim.collisions)
 
 
 def recorded(csv_path: Path, sweep: list) -> dict[int, float]:
@@ -137,10 +162,12 @@ def main(argv=None) -> int:
         sys.path.insert(0, ns.base)
         import hybridshear_base.edmd.scene as ScB
         import hybridshear_base.edmd.simulation as SB
-        versions["base"] = (SB.Simulation, ScB.Scene)
+        import hybridshear_base.sweep.store as StB
+        versions["base"] = (SB.Simulation, ScB.Scene, StB.Store)
     import hybridshear.edmd.scene as ScN
     import hybridshear.edmd.simulation as SN
-    versions["new"] = (SN.Simulation, ScN.Scene)
+    import hybridshear.sweep.store as StN
+    versions["new"] = (SN.Simulation, ScN.Scene, StN.Store)
 
     wf = _workflow()
     sweep = wf.table2_scenes(wf.protocol(False))
@@ -150,13 +177,15 @@ def main(argv=None) -> int:
           f"{len(reps)} representatives timed at {ns.per:g} + {ns.per:g} collisions per particle "
           f"(production accounting on), {ns.rounds} run(s) each")
     # warm the compiled kernels of every version outside the timing
-    for sim_cls, sc_cls in versions.values():
-        time_point(sim_cls, sc_cls, reps[0], 10.0)
-    cost = {v: [] for v in versions}
+    for v in versions.values():
+        time_point(*v, reps[0], 10.0)
+    kern = {v: [] for v in versions}    # kernel CPU s per collision, per representative
+    fixed = {v: [] for v in versions}   # the rest of a run's CPU s, per representative
+    lin = {v: [] for v in versions}     # all CPU s per collision (the linear estimate)
     order = list(versions)
     hdr = f"{'phi':>5s} {'e_n':>5s} {'e_t':>5s} {'stands for':>10s}"
     for v in order:
-        hdr += f" {v + ' us/coll':>14s}"
+        hdr += f" {v + ' us/coll':>14s} {v + ' per-run s':>15s}"
     if "base" in versions:
         hdr += f" {'speed-up':>9s}"
     print(hdr)
@@ -164,26 +193,40 @@ def main(argv=None) -> int:
         per_v = {v: [] for v in versions}
         for q in range(ns.rounds):
             for v in (order if (k + q) % 2 == 0 else order[::-1]):
-                cpu, ncoll = time_point(*versions[v], r, ns.per)
-                per_v[v].append(cpu / ncoll)
+                per_v[v].append(time_point(*versions[v], r, ns.per))
         line = f"{r.phi:5.2f} {r.e_n:5.2f} {r.e_t:5.1f} {who.count(k):10d}"
         for v in order:
-            c = st.median(per_v[v])
-            cost[v].append(c)
-            line += f" {c * 1e6:14.3f}"
+            kern[v].append(st.median(kc / n for _, kc, n in per_v[v]))
+            fixed[v].append(st.median(c - kc for c, kc, _ in per_v[v]))
+            lin[v].append(st.median(c / n for c, _, n in per_v[v]))
+            line += f" {kern[v][-1] * 1e6:14.3f} {fixed[v][-1]:15.3f}"
         if "base" in versions:
-            line += f" {cost['base'][-1] / cost['new'][-1]:9.3f}"
+            cb = kern["base"][-1] * collisions(r) + fixed["base"][-1]
+            cn = kern["new"][-1] * collisions(r) + fixed["new"][-1]
+            line += f" {cb / cn:9.3f}"
         print(line, flush=True)
-    tot = {v: sum(cost[v][who[m]] * collisions(s) for m, s in enumerate(sweep)) for v in versions}
-    print("scaled: sweep CPU s = sum over the sweep's points of (CPU s per collision of its "
-          "representative) x (its collisions)")
+
+    def total(v, points):
+        return sum(kern[v][who[m]] * collisions(sweep[m]) + fixed[v][who[m]] for m in points)
+
+    def linear(v, points):
+        return sum(lin[v][who[m]] * collisions(sweep[m]) for m in points)
+
+    every = range(len(sweep))
+    tot = {v: total(v, every) for v in versions}
+    print("estimate: sweep CPU s = sum over the sweep's points of (kernel CPU s per collision of "
+          "its representative) x (its collisions) + (its representative's per-run CPU s)")
     for v in order:
-        print(f"  {v}: {tot[v]:8.0f} CPU s  ({tot[v] / 3600:.2f} CPU h)")
+        tk = sum(kern[v][who[m]] * collisions(sweep[m]) for m in every)
+        print(f"  {v}: {tot[v]:8.0f} CPU s  ({tot[v] / 3600:.2f} CPU h; event loop {tk:.0f}, "
+              f"per-run {tot[v] - tk:.0f});  linear (all CPU scaled by the collisions): "
+              f"{linear(v, every):.0f}")
     if "base" in versions:
-        print(f"  speed-up base/new: {tot['base'] / tot['new']:.3f}")
+        print(f"  speed-up base/new: {tot['base'] / tot['new']:.3f} (linear "
+              f"{linear('base', every) / linear('new', every):.3f})")
     rec = recorded(ns.store_csv, sweep)
     if rec:
-        held = {v: sum(cost[v][who[m]] * collisions(sweep[m]) for m in rec) for v in versions}
+        held = {v: total(v, rec) for v in versions}
         print(f"recorded in {ns.store_csv}: {sum(rec.values()):.0f} CPU s over the {len(rec)} "
               f"of the {len(sweep)} points it holds (the engine and machine load of the day "
               f"they ran); scaled over the same points: "
