@@ -82,24 +82,6 @@ def test_checkpoint_resume_bit_identical(tmp_path, e_t):
     assert doc["diagnostics"]["time"] == ref["diagnostics"]["time"]
 
 
-def test_symmetric_sums_are_whole_in_blocks_and_checkpoints(tmp_path):
-    """Σ∫c c dt and Σ∫ω ω dt are symmetric by definition: the kernel sums only their upper
-    triangles, so every block and every checkpoint (which an older version may resume, adding
-    to all nine slots) must hold the mirrored lower ones, bit for bit."""
-    from hybridshear.edmd import layout as L
-    from hybridshear.io.checkpoint import load_checkpoint
-    sim = Simulation(_scene(e_t=0.5))
-    ck = tmp_path / "run.ck"
-    sim.run(checkpoint=ck, checkpoint_every=5, progress=False,
-            stop_after=sim.plan.blocks[1] + 777)   # mid-block
-    _, arrays = load_checkpoint(ck, "edmd")
-    for acc in [*sim.blocks, arrays["acc"]]:
-        for base in (L.A_K, L.A_WW):
-            t = acc[base:base + 9].reshape(3, 3)
-            assert np.all(t[np.triu_indices(3, 1)] != 0.0)
-            assert np.array_equal(t, t.T)
-
-
 def test_checkpoint_of_the_binary_heap_resumes(tmp_path):
     """A checkpoint of the binary-heap layout (no ``hkey``; its heap a binary heap of the event
     times): the same events, the heap rebuilt on load; the run then continues as the

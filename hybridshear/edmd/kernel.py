@@ -303,39 +303,31 @@ def _bin_exit(t1, t2, y1, vy, bu, bw):
     return t2
 
 
-#: the kinetic-stress (A_K) and ω-moment (A_WW) slots below the diagonal: per flight they get
-#: the same product as their mirror above it, so the kernel accumulates only the upper triangle
-#: and :func:`mirror_tensors` copies it down before the accumulators are read (bit for bit the
-#: sums the full tensor would have)
-_LOWER = ((1, 0), (2, 0), (2, 1))
-
-
 @njit(cache=True, error_model="numpy")
-def mirror_tensors(acc):
-    """Fill the lower triangles of the kinetic-stress and ω-moment sums from the upper ones
-    (the kernel accumulates only the upper triangles of these symmetric tensors)."""
-    for a, b in _LOWER:
-        acc[A_K + 3 * a + b] = acc[A_K + 3 * b + a]
-        acc[A_WW + 3 * a + b] = acc[A_WW + 3 * b + a]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _account_flight(i, t1, t2, dt, y1, vx, vy, vz, icx, icx2, omg, acc, prof, fp, ip):
-    """Add the part [t1, t2] (length dt > 0, from height y1, with the integrals icx, icx2 of
-    :func:`_flight_integrals`) of i's current flight to the block and profile accumulators."""
+def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
+    """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
+    dt = t2 - t1
+    if dt <= 0.0:
+        return
     gamma = fp[GAMMA]
-    # upper triangle of Σ∫c c dt (c_y, c_z constant along the flight); the lower one is its
-    # mirror (mirror_tensors)
+    vx = vel[i, 0]
+    vy = vel[i, 1]
+    vz = vel[i, 2]
+    y1 = pos[i, 1] + vy * (t1 - tp[i])
+    icx, icx2 = _flight_integrals(vx, vy, vz, y1, dt, gamma)
     acc[A_K + 0] += icx2
     acc[A_K + 1] += vy * icx
     acc[A_K + 2] += vz * icx
+    acc[A_K + 3] += vy * icx
     acc[A_K + 4] += vy * vy * dt
     acc[A_K + 5] += vy * vz * dt
+    acc[A_K + 6] += vz * icx
+    acc[A_K + 7] += vy * vz * dt
     acc[A_K + 8] += vz * vz * dt
     if ip[ROUGH] != 0:
         for a in range(3):
             acc[A_W + a] += omg[i, a] * dt
-            for b in range(a, 3):
+            for b in range(3):
                 acc[A_WW + 3 * a + b] += omg[i, a] * omg[i, b] * dt
     # y-profiles: split the flight at bin edges (unwrapped bin index bu, folded modulo nbins)
     nb = ip[NBINS]
@@ -376,41 +368,18 @@ def _account_flight(i, t1, t2, dt, y1, vx, vy, vz, icx, icx2, omg, acc, prof, fp
 
 
 @njit(cache=True, error_model="numpy")
-def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
-    """Add the part [t1, t2] of i's current flight to the block and profile accumulators."""
-    dt = t2 - t1
-    if dt <= 0.0:
-        return
-    vx = vel[i, 0]
-    vy = vel[i, 1]
-    vz = vel[i, 2]
-    y1 = pos[i, 1] + vy * (t1 - tp[i])
-    icx, icx2 = _flight_integrals(vx, vy, vz, y1, dt, fp[GAMMA])
-    _account_flight(i, t1, t2, dt, y1, vx, vy, vz, icx, icx2, omg, acc, prof, fp, ip)
-
-
-@njit(cache=True, error_model="numpy")
 def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     """Bring particle i's delayed state to time t, closing its flight in every accumulator."""
     dt = t - tp[i]
     if dt <= 0.0:
         return
-    vx = vel[i, 0]
-    vy = vel[i, 1]
-    vz = vel[i, 2]
-    icx, icx2 = _flight_integrals(vx, vy, vz, pos[i, 1], dt, fp[GAMMA])
     if ip[MEASURING] != 0:
-        if tacc[i] == tp[i]:
-            # the accounting interval is the whole flight (every flight but the first after a
-            # block closed): its integrals are the ones just computed
-            _account_flight(i, tp[i], t, dt, pos[i, 1], vx, vy, vz, icx, icx2, omg, acc, prof,
-                            fp, ip)
-        else:
-            _account(i, tacc[i], t, pos, vel, omg, tp, acc, prof, fp, ip)
+        _account(i, tacc[i], t, pos, vel, omg, tp, acc, prof, fp, ip)
         tacc[i] = t
+    icx, _ = _flight_integrals(vel[i, 0], vel[i, 1], vel[i, 2], pos[i, 1], dt, fp[GAMMA])
     nonaff[i, 0] += icx
-    nonaff[i, 1] += vy * dt
-    nonaff[i, 2] += vz * dt
+    nonaff[i, 1] += vel[i, 1] * dt
+    nonaff[i, 2] += vel[i, 2] * dt
     for a in range(3):
         pos[i, a] += vel[i, a] * dt
     tp[i] = t

@@ -618,7 +618,6 @@ class Simulation:
         s = self.s
         kp, _, _, kt, kq = self.kstate
         K.close_block(s["clk"][L.T_NOW], kp, kt, kq)
-        K.mirror_tensors(s["acc"])
         now = self.time
         s["acc"][L.A_TIME] = now - self.block_start
         acc, prof = s["acc"].copy(), s["prof"].copy()
@@ -900,9 +899,6 @@ class Simulation:
     # ------------------------------------------------------------------ checkpoints --
     def save(self, path: str | Path) -> None:
         """Write a checkpoint of the exact state (atomic; the previous one survives a failure)."""
-        # the symmetric sums complete (the kernel accumulates their upper triangles only), so
-        # that the file holds the full accumulators whichever version resumes it
-        K.mirror_tensors(self.s["acc"])
         arrays = {k: self.s[k] for k in STATE}
         arrays["blocks"] = np.array(self.blocks).reshape(-1, L.N_ACC)
         arrays["prof_blocks"] = np.array(self.prof_blocks).reshape(-1, PROFILE_BINS, L.N_PROF)
