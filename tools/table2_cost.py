@@ -24,7 +24,9 @@ up to the per-call overhead of the kernel's calls (about 30 µs each, 10 times m
 
 ``--base DIR``: also time a second engine version (a copy of the package renamed
 ``hybridshear_base``, made as ``tools/edmd_ab.py`` says) in the same process, the two versions
-alternated point by point (order reversed every other point), and print the ratio.
+alternated point by point (order reversed every other point), and print the ratio; the copy's
+kernel containers get names of their own (:func:`distinct_containers`; its kernels compile
+once for them).
 
 Usage: ``python tools/table2_cost.py [--base DIR] [--per 2000] [--rounds 1]``.
 """
@@ -86,6 +88,19 @@ def collisions(s) -> float:
     return (s.equilibrate + s.produce) * s.n_particles / 2.0
 
 
+def distinct_containers(layout, suffix: str) -> None:
+    """Give a second package copy's kernel containers (``layout.CONTAINERS``, namedtuples) class
+    names of their own.  Numba dispatches a namedtuple whose class name a class of another
+    loaded copy already has about 50 times slower (0.4 ms a call against 0.035 ms, measured
+    here; renaming removes it), which charged the copy imported second with ~4 % more CPU at
+    the default ``--per``, identical code or not."""
+    from collections import namedtuple
+    new = tuple(namedtuple(c.__name__ + suffix, c._fields) for c in layout.CONTAINERS)
+    for old, c in zip(layout.CONTAINERS, new):
+        setattr(layout, old.__name__, c)
+    layout.CONTAINERS = new
+
+
 def time_point(simulation_cls, scene_cls, store_cls, scene, per: float
                ) -> tuple[float, float, int]:
     """CPU seconds in all and in the event loop, and collisions, of one run of ``scene``
@@ -94,6 +109,7 @@ def time_point(simulation_cls, scene_cls, store_cls, scene, per: float
     store)."""
     d = scene.to_dict()
     d.update(equilibrate=per, produce=per)
+    c0 = time.process_time()
     sim = simulation_cls(scene_cls.from_dict(d))
     kern = [0.0]
     events = sim._events
@@ -107,7 +123,6 @@ def time_point(simulation_cls, scene_cls, store_cls, scene, per: float
 
     sim._events = timed
     with tempfile.TemporaryDirectory() as tmp:
-        c0 = time.process_time()
         doc = sim.run(progress=False, checkpoint=Path(tmp) / "point.ck")
         store_cls(Path(tmp) / "store").write("point", doc)
         cpu = time.process_time() - c0
@@ -160,7 +175,9 @@ def main(argv=None) -> int:
             p.error(f"--base {ns.base}: holds no hybridshear_base package; allowed a folder "
                     "made as tools/edmd_ab.py says")
         sys.path.insert(0, ns.base)
+        import hybridshear_base.edmd.layout as LB
         import hybridshear_base.edmd.scene as ScB
+        distinct_containers(LB, "Base")
         import hybridshear_base.edmd.simulation as SB
         import hybridshear_base.sweep.store as StB
         versions["base"] = (SB.Simulation, ScB.Scene, StB.Store)
