@@ -19,8 +19,9 @@ sweep points each stands for, the estimate, the same with the whole CPU scaled b
 (``linear``: the estimate of earlier versions of this tool, which counts the per-run part once
 per ``--per`` stretch, about ten times at the default), and the CPU seconds the sweep's store
 recorded for the points it holds (``--store-csv``, the sweep's ``points.csv``), as a cross-check.
-With ``--per 20000`` the points run at the protocol's full length and the two estimates agree
-up to the per-call overhead of the kernel's calls (about 30 µs each, 10 times more calls).
+With ``--per 20000`` the points run at the protocol's full length and the two estimates are
+the same; at shorter ``--per`` the per-run part misses the per-call overhead of the extra kernel
+calls of a full run (about 30 µs each: 0.17-0.21 s per run at 2000, 0.20-0.30 s at 20000).
 
 ``--base DIR``: also time a second engine version (a copy of the package renamed
 ``hybridshear_base``, made as ``tools/edmd_ab.py`` says) in the same process, the two versions
