@@ -91,10 +91,13 @@ def collisions(s) -> float:
 
 def distinct_containers(layout, suffix: str) -> None:
     """Give a second package copy's kernel containers (``layout.CONTAINERS``, namedtuples) class
-    names of their own.  Numba dispatches a namedtuple whose class name a class of another
-    loaded copy already has about 50 times slower (0.4 ms a call against 0.035 ms, measured
-    here; renaming removes it), which charged the copy imported second with ~4 % more CPU at
-    the default ``--per``, identical code or not."""
+    names of their own.  With two copies loaded, Numba dispatches the kernels of the copy whose
+    containers it met second 10-25 times slower (0.35-0.9 ms a call against 0.02-0.035 ms,
+    measured here), which charges that copy ~4 % more CPU at the default ``--per``, identical
+    code or not.  Renaming removes it for ``close_block`` and ``snapshot`` but not for
+    ``run_events`` (still 0.42 ms against 0.02 ms a call for the copy imported second, "new"):
+    the comparison keeps a bias of about 0.4 ms per kernel call against "new" (~2-4 %); a null
+    run (``--base`` a copy of the same code) measures it."""
     from collections import namedtuple
     new = tuple(namedtuple(c.__name__ + suffix, c._fields) for c in layout.CONTAINERS)
     for old, c in zip(layout.CONTAINERS, new):
