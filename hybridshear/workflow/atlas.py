@@ -563,14 +563,12 @@ def _protocol(scene: dict[str, Any]) -> str:
 
 
 def _protocol_index(led: Any) -> dict[str, list[dict]]:
-    """The EDMD documents of a ledger by :func:`_protocol` (empty for a ledger without
-    ``docs``)."""
+    """The documents of a ledger by :func:`_protocol` (empty for a ledger without ``docs``);
+    the method is part of the key, so a query for an EDMD size finds only EDMD runs."""
     def build():
         out: dict[str, list[dict]] = {}
         for doc in (getattr(led, "docs", None) or {}).values():
-            s = doc.get("scene") or {}
-            if s.get("method") == "edmd":
-                out.setdefault(_protocol(s), []).append(doc)
+            out.setdefault(_protocol(doc.get("scene") or {}), []).append(doc)
         return out
     return _memo(led, ("protocol_index",), build)
 
