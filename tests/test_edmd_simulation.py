@@ -95,8 +95,10 @@ def test_checkpoint_of_the_binary_heap_resumes(tmp_path):
               stop_after=first.plan.blocks[1] + 777)
     header, arrays = load_checkpoint(ck, "edmd")
     header = {k: v for k, v in header.items() if k not in ("format", "method")}
-    arrays = {k: v for k, v in arrays.items() if k != "hkey"}
-    ev_t = arrays["ev_t"]
+    # that layout kept the event times per particle (ev_t), this one only as the heap keys
+    ev_t = np.empty_like(arrays["hkey"])
+    ev_t[arrays["heap"]] = arrays["hkey"]
+    arrays = {k: v for k, v in arrays.items() if k != "hkey"} | {"ev_t": ev_t}
     import heapq
     entries = [(float(t), i) for i, t in enumerate(ev_t)]
     heapq.heapify(entries)  # a binary min-heap (not in general a 4-ary one)
@@ -110,7 +112,7 @@ def test_checkpoint_of_the_binary_heap_resumes(tmp_path):
     old = tmp_path / "binary_heap.ck"
     save_checkpoint(old, "edmd", header, arrays)
     a = Simulation.from_checkpoint(old)
-    assert heap_check(a.s["heap"], a.s["hkey"], a.s["ev_t"])
+    assert heap_check(a.s["heap"], a.s["hkey"], ev_t)
     assert np.array_equal(a.s["heap"][a.s["hpos"]], np.arange(scene.n_particles))
     b = Simulation.from_checkpoint(ck)
     da, db = a.run(progress=False), b.run(progress=False)

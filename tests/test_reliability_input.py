@@ -354,7 +354,7 @@ def test_foreign_checkpoints_refused(tmp_path, good_checkpoint, capsys):
     cases["wrongsize"] = p
     p = tmp_path / "shortarray.ck"
     save_checkpoint(p, "edmd", header, {**arrays, "heap": arrays["heap"][:-5],
-                                        "ev_t": arrays["ev_t"][:3]})
+                                        "hkey": arrays["hkey"][:3]})
     cases["shortarray"] = p
     p = tmp_path / "json.ck"
     p.write_text(json.dumps({"format": "hybridshear.checkpoint/1"}))

@@ -73,8 +73,8 @@ def _predict_every(reps, P, C, E, Q, order, pbuf):
     t = Q.clk[L.T_NOW]
     for _ in range(reps):
         for i in order:
-            K.predict(i, t, P.hot, C.ctr, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc,
-                      P.count, Q.fp, Q.clk, pbuf)
+            K.predict(i, t, P.hot, C.ctr, C.nbr, C.nn, E.ev_kind, E.ev_j, E.ev_jc, P.count,
+                      Q.fp, Q.clk, pbuf)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -116,14 +116,14 @@ PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collisio
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
-def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
+def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                       pbuf, heap, hkey, hpos, cyc):
     """Predict ``i``'s next event and update its heap slot, the two timed from ``start`` into
     the prediction and heap phases of ``cyc``; returns the counter after both."""
-    K.predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
+    key = K.predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
     b = _cycles()
     cyc[1] += b - start
-    heap_update(heap, hkey, hpos, i, ev_t[i])
+    heap_update(heap, hkey, hpos, i, key)
     c = _cycles()
     cyc[2] += c - b
     return c
@@ -141,8 +141,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                                                 P.nonaff)
     tlast, rapid, count, img = P.tlast, P.rapid, P.count, P.img
     ctr, head, nxt, nbr, nn = C.ctr, C.head, C.nxt, C.nbr, C.nn
-    ev_t, ev_kind, ev_j, ev_jc, heap, hkey, hpos = (E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap,
-                                                    E.hkey, E.hpos)
+    ev_kind, ev_j, ev_jc, heap, hkey, hpos = E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey, E.hpos
     acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     far = hot.shape[0] >= K.PREFETCH_MIN_N
@@ -150,7 +149,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     for _ in range(max_events):
         a = _cycles()
         i = heap[0]
-        t = ev_t[i]
+        t = hkey[0]
         if not (t < K.INF):
             cnt[L.C_STATUS] = L.ST_NAN
             return K.LOOP_STOP
@@ -163,11 +162,11 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 cnt[L.C_INVALID] += 1
                 b = _cycles()
                 cyc[0] += b - a
-                d = _timed_reschedule(i, t, b, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+                d = _timed_reschedule(i, t, b, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
                                       fp, clk, pbuf, heap, hkey, hpos, cyc)
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
-                                      nbr, nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
+                                      nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip)
                 cyc[5] += _cycles() - d
                 continue
             b = _cycles()
@@ -181,9 +180,9 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                        cnt, diag, fp, ip, clk)
             d = _cycles()
             cyc[3] += d - c
-            f = _timed_reschedule(i, t, d, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+            f = _timed_reschedule(i, t, d, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
                                   fp, clk, pbuf, heap, hkey, hpos, cyc)
-            _timed_reschedule(j, t, f, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+            _timed_reschedule(j, t, f, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
                               fp, clk, pbuf, heap, hkey, hpos, cyc)
             if cnt[L.C_STATUS] != 0:
                 return K.LOOP_STOP
@@ -196,12 +195,12 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 return K.LOOP_LISTFULL
             c = _cycles()
             cyc[4] += c - b
-            _timed_reschedule(i, t, c, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count,
+            _timed_reschedule(i, t, c, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
                               fp, clk, pbuf, heap, hkey, hpos, cyc)
         h = _cycles()
         if far:
             K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                              ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
+                              ev_kind, ev_j, ev_jc, hpos, ip)
         cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start
@@ -315,7 +314,8 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     kp, kc, ke, kt, kq = fresh()
     t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch, lbuf)
     t_reb /= n
-    key = sim.s["ev_t"].copy()
+    key = np.empty(n)
+    key[sim.s["heap"]] = sim.s["hkey"]  # the particles' event times
     heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
     finite = key[np.isfinite(key)]
     scale = float(np.mean(finite - finite.min())) * 2.0 if finite.size else 1.0

@@ -5,9 +5,10 @@ State is held in named containers of arrays (:mod:`hybridshear.edmd.layout`: ``P
 
 * ``pos, vel, omg`` (N, 3): position at the particle's own time ``tp`` (delayed states), lab-frame
   velocity, angular velocity.
-* one scheduled event per particle (Smallenburg, Eur. Phys. J. E 45, 22 (2022)): ``ev_t, ev_kind,
-  ev_j`` (partner), ``ev_jc`` (the partner's collision counter when predicted; a mismatch at pop
-  time means the event is stale).  The event is the earliest of the collisions with the
+* one scheduled event per particle (Smallenburg, Eur. Phys. J. E 45, 22 (2022)): its time (held
+  only as the particle's heap key, ``hkey[hpos[i]]``), ``ev_kind, ev_j`` (partner), ``ev_jc`` (the
+  partner's collision counter when predicted; a mismatch at pop time means the event is
+  stale).  The event is the earliest of the collisions with the
   particles of its neighbour list, its exit from its shell and the expiry ``tb + H`` of its list under shear
   (Lees–Edwards); the last two rebuild its list (:mod:`hybridshear.edmd.neighbours`).
 * time is kept relative to ``clk[T_OFFSET]``; every ``fp[REBASE]`` time units all times are shifted
@@ -122,27 +123,28 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
-    """Schedule particle i's earliest event from time t (:func:`_predict`, compiled once for a
-    sheared and once for a still box, so that each runs only its own image code)."""
+def predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    """Schedule particle i's earliest event from time t and return its time, the particle's
+    new heap key (:func:`_predict`, compiled once for a sheared and once for a still box, so
+    that each runs only its own image code)."""
     if fp[GAMMA] > 0.0:
-        _predict_sheared(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
-    else:
-        _predict_still(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
+        return _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
+                                buf)
+    return _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
 
 
 @njit(cache=True, error_model="numpy")
-def _predict_sheared(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
-    _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, True)
+def _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, True)
 
 
 @njit(cache=True, error_model="numpy")
-def _predict_still(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
-    _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, False)
+def _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
+    return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, False)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, buf, sheared):
+def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, sheared):
     """Schedule particle i's earliest event from time t: a collision with a particle of its
     list (stable root of |r + v τ|² = 1, Bannerman et al. 2014: a pair at or inside contact that
     is approaching collides now, never at a negative time), its shell exit or its list expiry.
@@ -219,11 +221,11 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk
     if th < best_t:
         best_t = max(th, t)
         kind = EV_HORIZON
-    ev_t[i] = best_t
     ev_kind[i] = kind if best_t < INF else EV_NONE
     ev_j[i] = best_j
     if best_j >= 0:
         ev_jc[i] = count[best_j]
+    return best_t
 
 
 @njit(cache=True, error_model="numpy")
@@ -520,7 +522,7 @@ def _rebase(P, C, E, Q):
     """Shift all times so that now is 0, fold δ back into [0, L_x) (separations are taken to
     the nearest image) and put the centres in the cells of the new epoch."""
     pos, tp, tb, tacc, tlast = P.pos, P.tp, P.tb, P.tacc, P.tlast
-    ev_t, hkey = E.ev_t, E.hkey
+    hkey = E.hkey
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     t0 = clk[T_NOW]
     n = pos.shape[0]
@@ -529,8 +531,7 @@ def _rebase(P, C, E, Q):
         tb[i] -= t0
         tacc[i] -= t0
         tlast[i] -= t0
-        ev_t[i] -= t0
-        hkey[i] -= t0  # the same subtraction: the heap's keys stay equal to the events' times
+        hkey[i] -= t0  # (the heap's keys are the events' times)
     d = LE.offset(t0, fp, clk)
     lx = fp[LX]
     clk[DELTA0] = d - lx * math.floor(d / lx)
@@ -544,13 +545,14 @@ def predict_all(t, P, C, E, Q):
     """Predict every particle's event from time t and rebuild the heap (its shape as if the
     particles were in their original order, so that ties pop in the same order)."""
     pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
-    ev_t, ev_kind, ev_j, ev_jc = E.ev_t, E.ev_kind, E.ev_j, E.ev_jc
+    ev_kind, ev_j, ev_jc = E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
     pbuf = pair_buffer(C.nbr)
+    key = np.empty(pos.shape[0])
     for i in range(pos.shape[0]):
-        predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
-                pbuf)
-    heap_build_order(E.heap, E.hkey, E.hpos, E.ev_t, original_order(P.label))
+        key[i] = predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_kind, ev_j, ev_jc, count, fp, clk,
+                         pbuf)
+    heap_build_order(E.heap, E.hkey, E.hpos, key, original_order(P.label))
 
 
 # ------------------------------------------------------------------------ spatial order --
@@ -639,7 +641,6 @@ def resort(P, C, E, Q):
     for i in range(n):
         for q in range(C.nn[i]):
             C.nbr[i, q] = inv[C.nbr[i, q]]
-    _permute(E.ev_t, perm)
     _permute(E.ev_kind, perm)
     _permute(E.ev_j, perm)
     _remap(E.ev_j, inv)
@@ -656,12 +657,11 @@ def _prefetch_partners(i, hot, nbr, nn):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind, ev_j,
-                  ev_jc, hpos, ip):
+def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, ev_j, ev_jc,
+                  hpos, ip):
     """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
     the angular velocity of rough spheres, the accounting start while measuring)."""
     prefetch(hot, p, 0)
-    prefetch(ev_t, p, 0)
     prefetch(ev_kind, p, 0)
     prefetch(ev_j, p, 0)
     prefetch(ev_jc, p, 0)
@@ -679,8 +679,8 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_t,
-                    ev_kind, ev_j, ev_jc, hpos, ip):
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_kind,
+                    ev_j, ev_jc, hpos, ip):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
     partner of the next event (whose own rows were prefetched one event ago), or, when the
@@ -694,11 +694,11 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
         if hkey[q] < km:
             km = hkey[q]
             m = q
-    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
                   ev_j, ev_jc, hpos, ip)
     a = heap[0]
     if ev_kind[a] == EV_COLLISION:
-        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_t, ev_kind,
+        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
                       ev_j, ev_jc, hpos, ip)
     else:
         for k in range(nn[a]):
@@ -715,7 +715,7 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
-                rapid, count, img, ctr, head, nxt, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, heap, hkey,
+                rapid, count, img, ctr, head, nxt, nbr, nn, ev_kind, ev_j, ev_jc, heap, hkey,
                 hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
@@ -726,7 +726,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
     far = hot.shape[0] >= PREFETCH_MIN_N
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
         i = heap[0]
-        t = ev_t[i]
+        t = hkey[0]  # i's event time
         if t + clk[T_OFFSET] > t_stop_abs:
             clk[T_NOW] = t_stop_abs - clk[T_OFFSET]
             return LOOP_STOP
@@ -741,12 +741,11 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
-                        pbuf)
-                heap_update(heap, hkey, hpos, i, ev_t[i])
+                heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
+                                                         ev_jc, count, fp, clk, pbuf))
                 if far:
                     _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
-                                    nn, ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
+                                    nn, ev_kind, ev_j, ev_jc, hpos, ip)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -755,24 +754,23 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
-            predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-            heap_update(heap, hkey, hpos, i, ev_t[i])
-            predict(j, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
-            heap_update(heap, hkey, hpos, j, ev_t[j])
+            heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
+                                                     ev_jc, count, fp, clk, pbuf))
+            heap_update(heap, hkey, hpos, j, predict(j, t, hot, ctr, nbr, nn, ev_kind, ev_j,
+                                                     ev_jc, count, fp, clk, pbuf))
             if cnt[C_STATUS] != 0:
                 return LOOP_STOP
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
                        acc, prof, cnt, fp, ip, clk, scratch, pbuf):
-                predict(i, t, hot, ctr, nbr, nn, ev_t, ev_kind, ev_j, ev_jc, count, fp, clk,
-                        pbuf)
-                heap_update(heap, hkey, hpos, i, ev_t[i])
+                heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
+                                                         ev_jc, count, fp, clk, pbuf))
             else:
                 return LOOP_LISTFULL
         if far:
             _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                            ev_t, ev_kind, ev_j, ev_jc, hpos, ip)
+                            ev_kind, ev_j, ev_jc, hpos, ip)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
@@ -792,7 +790,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
-                          C.nxt, C.nbr, C.nn, E.ev_t, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
+                          C.nxt, C.nbr, C.nn, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
                           E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
         if why == LOOP_STOP:
             break

@@ -82,9 +82,10 @@ Particles = namedtuple("Particles",
 #: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
 #: singly linked lists), the lists (n, K) and their lengths
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
-#: one scheduled event per particle (time, kind, partner, partner's counter) and the heap
-#: (particle and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`)
-Events = namedtuple("Events", "ev_t ev_kind ev_j ev_jc heap hkey hpos")
+#: one scheduled event per particle (kind, partner, partner's counter) and the heap (particle
+#: and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`); the key of
+#: particle i's slot, ``hkey[hpos[i]]``, is the time of its event
+Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")
 #: float and integer parameters, clock

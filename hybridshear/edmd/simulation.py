@@ -49,7 +49,7 @@ EVENT_STEP = (50_000, 2_000, 20_000_000)
 RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc_time", "v0")
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
-         "ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
+         "ctr", "head", "nxt", "nbr", "nn", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
          "hpos", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
@@ -71,10 +71,10 @@ class MemoryRefused(SceneError):
 
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
-#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, ev_t, hkey (8 bytes), img
+#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, hkey (8 bytes), img
 #: (n×3 int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
 #: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 4 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
+STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
 def list_geometry(length: float, n: int, sheared: bool = True) -> tuple[float, int]:
@@ -230,8 +230,8 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
     arrays["cnt"] = cnt
     arrays["ip"] = ip
     arrays["fp"] = fresh["fp"].copy()
-    for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_t", "ev_kind", "ev_j", "ev_jc", "heap",
-              "hkey", "hpos"):
+    for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
+              "hpos"):
         arrays[k] = fresh[k].copy()
 
 
@@ -341,7 +341,6 @@ class Simulation:
         s["nxt"] = np.full(n, -1, dtype=np.int32)
         s["nbr"] = np.zeros((n, LIST_ROOM), dtype=np.int32)
         s["nn"] = np.zeros(n, dtype=np.int8)
-        s["ev_t"] = np.full(n, np.inf)
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
@@ -953,10 +952,15 @@ class Simulation:
         if cell_engine:
             _from_cell_engine(arrays, cls(saved).s, path)
         # a checkpoint of the binary heap (before the keys were kept in the heap): the same
-        # events, the heap rebuilt below (events of equal times may then pop in another order)
+        # events, the heap rebuilt below (events of equal times may then pop in another order);
+        # checkpoints with both keep the event times twice (``ev_t``, not read)
         old_heap = "hkey" not in arrays and "ev_t" in arrays and "heap" in arrays
         if old_heap:
-            arrays["hkey"] = np.full(np.shape(arrays["ev_t"]), np.inf)
+            try:
+                ev_t = np.ascontiguousarray(arrays["ev_t"], dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise CheckpointError(f"checkpoint {path}: ev_t unreadable ({exc})") from None
+            arrays["hkey"] = np.full(np.shape(ev_t), np.inf)
         missing = [k for k in STATE if k not in arrays]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
@@ -1010,8 +1014,10 @@ class Simulation:
             self._predict_all()
         elif old_heap:
             e = self.s
-            heap_build_order(e["heap"], e["hkey"], e["hpos"], e["ev_t"],
-                             K.original_order(e["label"]))
+            if ev_t.shape != e["hkey"].shape:
+                raise CheckpointError(f"checkpoint {path}: array 'ev_t' is float{ev_t.shape}, "
+                                      f"this version needs float{e['hkey'].shape}")
+            heap_build_order(e["heap"], e["hkey"], e["hpos"], ev_t, K.original_order(e["label"]))
         self.status = "ok"
         self.reason = None
         outputs = header.get("outputs")
