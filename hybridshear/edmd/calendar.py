@@ -18,6 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
+from hybridshear.edmd.prefetch import prefetch
+
 #: children per heap node
 ARITY = 4
 
@@ -63,12 +65,21 @@ def _sift_up(heap, hkey, hpos, s, i, k):
 @njit(cache=True, error_model="numpy")
 def _sift_down(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the leaves to its place (of equal
-    children the first is taken)."""
+    children the first is taken).
+
+    At every level the keys and particles of the grandchildren (16 consecutive slots, two
+    cache lines of ``hkey`` and one of ``heap`` when aligned as :func:`heap_arrays` aligns
+    them) are prefetched, so that in a heap larger than the cache the next level's misses
+    overlap with this level's comparisons instead of following them."""
     n = heap.shape[0]
     while True:
         c = ARITY * s + 1
         if c >= n:
             break
+        g = ARITY * c + 1
+        prefetch(hkey, g, 0)
+        prefetch(hkey, g, 64)
+        prefetch(heap, g, 0)
         m = c
         km = hkey[c]
         for q in range(c + 1, min(c + ARITY, n)):
@@ -96,6 +107,20 @@ def heap_update(heap, hkey, hpos, i, k):
         _sift_up(heap, hkey, hpos, s, i, k)
     else:
         _sift_down(heap, hkey, hpos, s, i, k)
+
+
+def heap_arrays(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zeroed ``heap`` (int32) and ``hkey`` (float64) of n slots, aligned so that the four
+    children of a slot never straddle a cache line and the sixteen grandchildren fill whole
+    lines: ``hkey[5]`` and ``heap[5]`` on 64-byte boundaries (slot s's grandchildren are
+    16s + 5 … 16s + 20)."""
+    out = []
+    for dtype in (np.int32, np.float64):
+        size = np.dtype(dtype).itemsize
+        buf = np.zeros(n + 64 // size + 8, dtype)
+        off = ((-(buf.ctypes.data + 5 * size)) % 64) // size
+        out.append(buf[off:off + n])
+    return out[0], out[1]
 
 
 def heap_check(heap: np.ndarray, hkey: np.ndarray, key: np.ndarray) -> bool:

@@ -20,7 +20,7 @@ from hybridshear.collide import GUARD_CODES
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import operations as ops
-from hybridshear.edmd.calendar import heap_build_order
+from hybridshear.edmd.calendar import heap_arrays, heap_build_order
 from hybridshear.edmd.lattice import box_length, fcc_positions, initial_velocities
 from hybridshear.edmd.observables import block_values, combine_blocks, profiles
 from hybridshear.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -344,8 +344,8 @@ class Simulation:
         s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
         s["ev_j"] = np.full(n, -1, dtype=np.int32)
         s["ev_jc"] = np.zeros(n, dtype=np.int32)
-        s["heap"] = np.zeros(n, dtype=np.int32)
-        s["hkey"] = np.full(n, np.inf)
+        s["heap"], s["hkey"] = heap_arrays(n)  # (cache-line aligned)
+        s["hkey"][:] = np.inf
         s["hpos"] = np.zeros(n, dtype=np.int32)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
@@ -1002,6 +1002,10 @@ class Simulation:
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"checkpoint {path}: incomplete ({type(exc).__name__}: {exc})"
                                   ) from None
+        heap, hkey = heap_arrays(saved.n_particles)  # aligned as a fresh state's
+        heap[:] = self.s["heap"]
+        hkey[:] = self.s["hkey"]
+        self.s["heap"], self.s["hkey"] = heap, hkey
         # a changed collapse guard takes effect from here on (parameters as a fresh state has them)
         self.s["fp"][L.TC] = fresh["fp"][L.TC]
         self.s["fp"][L.V0] = fresh["fp"][L.V0]
