@@ -412,3 +412,36 @@ def test_candidate_cells_hold_every_listed_partner(gamma):
                  + np.minimum(np.floor(zj / w).astype(int), ncell - 1))
         missed = ~np.isin(cells, cand)
         assert not missed.any(), (t, xe, y, z, d[missed][:3])
+
+
+def _cache_check():
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import edmd_cache_check
+    return edmd_cache_check
+
+
+def test_the_cache_check_finds_what_the_kernel_compiles_in():
+    # the files whose code the kernel's compiled functions hold, read off kernel.py's imports
+    # (and theirs): neighbours.py (NB), the heap, the Lees–Edwards map, the collision rule, the
+    # prefetch intrinsic and the layout constants
+    from pathlib import Path
+    from hybridshear.edmd import kernel
+    pkg = Path(kernel.__file__).parent
+    deps = _cache_check().imported_sources(Path(kernel.__file__))
+    for name in ("neighbours.py", "calendar.py", "lees_edwards.py", "prefetch.py", "layout.py"):
+        assert pkg / name in deps, name
+    assert pkg.parent / "collide.py" in deps
+    assert Path(kernel.__file__) not in deps
+
+
+def test_no_numba_cache_is_older_than_its_code():
+    # Numba keys a cached function on its own file only, yet a compiled kernel holds the code
+    # of the helpers it calls from other files: after an edit to neighbours.py alone the cached
+    # kernel.py functions would run the old helpers.  When this fails, delete the stale
+    # entries (``python tools/edmd_cache_check.py --clear``, or NUMBA_CACHE_DIR /
+    # hybridshear/**/__pycache__/*.nb[ic]) and run again.
+    stale = _cache_check().stale_entries()
+    assert not stale, (f"{len(stale)} stale Numba cache entries, e.g. {stale[0][0]} is older "
+                       f"than {stale[0][1]}: run python tools/edmd_cache_check.py --clear")

@@ -172,7 +172,6 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             b = _cycles()
             cyc[0] += b - a
             if far:
-                K._prefetch_partners(i, hot, nbr, nn)
                 K._prefetch_partners(j, hot, nbr, nn)
             c = _cycles()
             cyc[5] += c - b

@@ -21,10 +21,10 @@ Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan
 checks catch, instead of a test before every division), and the per-event loop
 (:func:`_event_loop`) runs without Numba's reference counting.  A prediction computes the roots
 of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
-``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) the hot
-rows of both partners' neighbours before a collision, so that the two predictions after it do
-not wait for their cache misses one after another, and at the end of every event the rows of
-the events ahead (:func:`_prefetch_ahead`).
+``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) at the
+end of every event the rows of the events ahead (:func:`_prefetch_ahead`: the next event's
+particle's neighbours among them) and, before a collision, the hot rows of the partner's
+neighbours, so that the predictions do not wait for their cache misses one after another.
 """
 from __future__ import annotations
 
@@ -683,8 +683,9 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
                     ev_j, ev_jc, hpos, ip):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
-    partner of the next event (whose own rows were prefetched one event ago), or, when the
-    next event rebuilds a list, the lists and rows of the neighbours it leaves.  The particles
+    partner of the next event (whose own rows were prefetched one event ago) with the hot rows
+    of the next event's list, or, when the next event rebuilds a list, the lists and rows of
+    the neighbours it leaves.  The particles
     of successive events are scattered over the box: this way their cache misses overlap with
     an event's work instead of each stalling the event that needs them."""
     n = heap.shape[0]
@@ -700,6 +701,9 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
     if ev_kind[a] == EV_COLLISION:
         _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
                       ev_j, ev_jc, hpos, ip)
+        # a predicts again after its event, valid or not: its partners' hot rows now, a
+        # whole event before they are read (a's list was prefetched one event ago)
+        _prefetch_partners(a, hot, nbr, nn)
     else:
         for k in range(nn[a]):
             p = nbr[a, k]
@@ -748,9 +752,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                                     nn, ev_kind, ev_j, ev_jc, hpos, ip)
                 continue
             if far:
-                # start loading the partners' hot rows (read by the two predictions after the
-                # collision): their misses overlap with the collision arithmetic
-                _prefetch_partners(i, hot, nbr, nn)
+                # start loading j's partners' hot rows (read by its prediction after the
+                # collision; i's were prefetched an event ago): their misses overlap with the
+                # collision arithmetic
                 _prefetch_partners(j, hot, nbr, nn)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
