@@ -22,6 +22,9 @@ from hybridshear.edmd.prefetch import prefetch
 
 #: children per heap node
 ARITY = 4
+#: the sift-down prefetches the next level from this many slots on (a smaller heap stays in
+#: the core's cache, and the prefetches would cost more than they save)
+PREFETCH_MIN_SLOTS = 16384
 
 
 @njit(cache=True, error_model="numpy")
@@ -67,19 +70,22 @@ def _sift_down(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the leaves to its place (of equal
     children the first is taken).
 
-    At every level the keys and particles of the grandchildren (16 consecutive slots, two
+    In a heap of ``PREFETCH_MIN_SLOTS`` or more, at every level the keys and particles of the
+    grandchildren (16 consecutive slots, two
     cache lines of ``hkey`` and one of ``heap`` when aligned as :func:`heap_arrays` aligns
     them) are prefetched, so that in a heap larger than the cache the next level's misses
     overlap with this level's comparisons instead of following them."""
     n = heap.shape[0]
+    far = n >= PREFETCH_MIN_SLOTS
     while True:
         c = ARITY * s + 1
         if c >= n:
             break
-        g = ARITY * c + 1
-        prefetch(hkey, g, 0)
-        prefetch(hkey, g, 64)
-        prefetch(heap, g, 0)
+        if far:
+            g = ARITY * c + 1
+            prefetch(hkey, g, 0)
+            prefetch(hkey, g, 64)
+            prefetch(heap, g, 0)
         m = c
         km = hkey[c]
         for q in range(c + 1, min(c + ARITY, n)):
