@@ -173,6 +173,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             cyc[0] += b - a
             if far:
                 K._prefetch_partners(j, hot, nbr, nn)
+                K._prefetch_slot(j, heap, hkey, hpos)
             c = _cycles()
             cyc[5] += c - b
             K._collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,

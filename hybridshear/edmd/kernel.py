@@ -673,6 +673,18 @@ def _prefetch_partners(i, hot, nbr, nn):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_slot(j, heap, hkey, hpos):
+    """Prefetch the heap around particle j's slot (its parent's and grandparent's keys, its
+    children's keys and particles), which its re-keying reads after the collision."""
+    s = hpos[j]
+    p = (s - 1) // ARITY
+    prefetch(hkey, p, 0)
+    prefetch(hkey, (p - 1) // ARITY, 0)
+    prefetch(hkey, ARITY * s + 1, 0)
+    prefetch(heap, ARITY * s + 1, 0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, ev_j, ev_jc,
                   hpos, ip):
     """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
@@ -772,6 +784,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 # collision; i's were prefetched an event ago): their misses overlap with the
                 # collision arithmetic
                 _prefetch_partners(j, hot, nbr, nn)
+                _prefetch_slot(j, heap, hkey, hpos)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
             heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
