@@ -41,14 +41,16 @@ def imported_sources(path: Path, root: str = "hybridshear") -> set[Path]:
     while todo:
         tree = ast.parse(todo.pop().read_text())
         for node in ast.walk(tree):
-            names: list[str] = []
+            srcs: list[Path | None] = []
             if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
                     and node.module.split(".")[0] == root:
-                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                # ``from P import M`` of a module M means M's file, not P's __init__
+                for a in node.names:
+                    sub = _origin(f"{node.module}.{a.name}")
+                    srcs.append(sub if sub is not None else _origin(node.module))
             elif isinstance(node, ast.Import):
-                names = [a.name for a in node.names if a.name.split(".")[0] == root]
-            for name in names:
-                src = _origin(name)
+                srcs = [_origin(a.name) for a in node.names if a.name.split(".")[0] == root]
+            for src in srcs:
                 if src is not None and src not in seen:
                     seen.add(src)
                     todo.append(src)
