@@ -69,8 +69,8 @@ SKIN_MIN = 0.01
 
 
 # ------------------------------------------------------------------------- prediction --
-#: rows of the prediction's work buffer: separation, relative velocity, collision time, partner
-B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC, B_J = range(8)
+#: rows of the prediction's work buffer: separation, relative velocity, collision time
+B_RX, B_RY, B_RZ, B_VX, B_VY, B_VZ, B_TC = range(7)
 
 
 @njit(cache=True)
@@ -79,14 +79,12 @@ def pair_buffer(nbr):
     also that of the list rebuild (:func:`~hybridshear.edmd.neighbours.relist`: its first four
     rows over ``LINK_CHUNK`` columns).  Eight columns more, so that no two rows lie a multiple
     of 4 KiB apart (a load would wait for a store to the other row: 4K aliasing)."""
-    return np.empty((8, max(nbr.shape[1], NB.LINK_CHUNK) + 8))
+    return np.empty((7, max(nbr.shape[1], NB.LINK_CHUNK) + 8))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp, buf):
-    """The separations and relative velocities of those of i's m partners that approach it
-    (b = r·v < 0) into the first columns of ``buf`` (in list order, with the partner; returns
-    how many) under shear, the
+    """The separations and relative velocities of i's m partners into ``buf`` under shear, the
     nearest image taken as :func:`~hybridshear.edmd.neighbours.separation` takes it but without
     branches (positions drift out of the box in x between rebuilds, so that many pairs need a
     wrap and the branches mispredict): sy = ±1 across the Lees–Edwards boundary (the same
@@ -100,7 +98,6 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
     ilx = 1.0 / lx
     ilz = 1.0 / lz
     gly = fp[GAMMA] * ly
-    w = 0
     for k in range(m):
         j = nbr[i, k]
         dj = t - hot[j, HOT_TP]
@@ -117,17 +114,12 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
         vx = vx - sy * gly
         rx = rx - lx * math.floor(rx * ilx + 0.5)
         rz = rz - lz * math.floor(rz * ilz + 0.5)
-        vy = vyj - vyi
-        vz = vzj - vzi
-        buf[B_RX, w] = rx
-        buf[B_RY, w] = ry
-        buf[B_RZ, w] = rz
-        buf[B_VX, w] = vx
-        buf[B_VY, w] = vy
-        buf[B_VZ, w] = vz
-        buf[B_J, w] = j
-        w += rx * vx + ry * vy + rz * vz < 0.0
-    return w
+        buf[B_RX, k] = rx
+        buf[B_RY, k] = ry
+        buf[B_RZ, k] = rz
+        buf[B_VX, k] = vx
+        buf[B_VY, k] = vyj - vyi
+        buf[B_VZ, k] = vzj - vzi
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -160,10 +152,9 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
     The partners are read from the hot rows (position, velocity, own time: one cache line each)
     into the rows of ``buf`` (``pair_buffer``: separation, relative velocity, root), so that the
     roots are computed in one loop over contiguous arrays, several at a time (SIMD: square root
-    and division dominate).  Only approaching partners (b = r·v < 0) are kept, moved to the front
-    without a branch (about half are receding); the root is computed for each and discarded
-    afterwards when the pair misses (discriminant ≤ 0): the arithmetic costs less than the
-    mispredicted branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0
+    and division dominate).  The root is computed for every partner and discarded afterwards
+    when the pair recedes (b = r·v ≥ 0) or misses (discriminant ≤ 0): the arithmetic costs less
+    than the mispredicted branches it replaces.  With q = |r|² − 1 ≤ 0 and b < 0 it gives τ = 0
     (collide now).  The earliest root is then taken in list order (ties: the first)."""
     di = t - hot[i, HOT_TP]
     vxi = hot[i, HOT_VEL]
@@ -175,9 +166,8 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
     delta = NB.image_offset(t, fp, clk)
     m = nn[i]
     if sheared:
-        m = _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp, buf)
+        _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp, buf)
     else:
-        w = 0
         for k in range(m):
             j = nbr[i, k]
             dj = t - hot[j, HOT_TP]
@@ -188,18 +178,12 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
                                               hot[j, HOT_POS + 1] + vyj * dj - yi,
                                               hot[j, HOT_POS + 2] + vzj * dj - zi,
                                               vxj - vxi, delta, fp)
-            vy = vyj - vyi
-            vz = vzj - vzi
-            buf[B_RX, w] = rx
-            buf[B_RY, w] = ry
-            buf[B_RZ, w] = rz
-            buf[B_VX, w] = vx
-            buf[B_VY, w] = vy
-            buf[B_VZ, w] = vz
-            buf[B_J, w] = j
-            w += rx * vx + ry * vy + rz * vz < 0.0
-        m = w
-    # (the approaching partners only, m of them)
+            buf[B_RX, k] = rx
+            buf[B_RY, k] = ry
+            buf[B_RZ, k] = rz
+            buf[B_VX, k] = vx
+            buf[B_VY, k] = vyj - vyi
+            buf[B_VZ, k] = vzj - vzi
     for k in range(m):
         rx = buf[B_RX, k]
         ry = buf[B_RY, k]
@@ -221,7 +205,7 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
         lt = tk < best_t
         best_k = k if lt else best_k
         best_t = tk if lt else best_t
-    best_j = int(buf[B_J, best_k]) if best_k >= 0 else -1
+    best_j = nbr[i, best_k] if best_k >= 0 else -1
     # the shell moves with the flow at its centre's height
     tb = hot[i, HOT_TB]
     cx = np.float64(ctr[i, 0])
