@@ -445,3 +445,18 @@ def test_no_numba_cache_is_older_than_its_code():
     stale = _cache_check().stale_entries()
     assert not stale, (f"{len(stale)} stale Numba cache entries, e.g. {stale[0][0]} is older "
                        f"than {stale[0][1]}: run python tools/edmd_cache_check.py --clear")
+
+
+def test_heap_arrays_put_every_group_of_grandchildren_on_whole_cache_lines():
+    # slot s's 16 grandchildren are 16s + 5 ... 16s + 20: two 64-byte lines of keys, one of
+    # particles, and each group of 4 children inside one line
+    from hybridshear.edmd.calendar import heap_arrays
+    for n in (1, 100, 4001):
+        heap, hkey = heap_arrays(n)
+        assert heap.shape == hkey.shape == (n,) and heap.dtype == np.int32 \
+            and hkey.dtype == np.float64 and not heap.any() and not hkey.any()
+        for s in range(3):
+            assert (hkey.ctypes.data + 8 * (16 * s + 5)) % 64 == 0
+            assert (heap.ctypes.data + 4 * (16 * s + 5)) % 64 == 0
+        for c in (1, 5, 9):  # a group of children never straddles a line
+            assert (hkey.ctypes.data + 8 * c) // 64 == (hkey.ctypes.data + 8 * (c + 3)) // 64
