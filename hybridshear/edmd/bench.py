@@ -145,6 +145,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     acc, prof, cnt, diag = T.acc, T.prof, T.cnt, T.diag
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     far = hot.shape[0] >= K.PREFETCH_MIN_N
+    ahead = hot.shape[0] >= K.PREFETCH_AHEAD_MIN_N
     start = _cycles()
     for _ in range(max_events):
         a = _cycles()
@@ -166,14 +167,17 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                                       fp, clk, pbuf, heap, hkey, hpos, cyc)
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
-                                      nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip)
+                                      nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
                 cyc[5] += _cycles() - d
                 continue
             b = _cycles()
             cyc[0] += b - a
             if far:
+                if not ahead:
+                    K._prefetch_partners(i, hot, nbr, nn)
                 K._prefetch_partners(j, hot, nbr, nn)
-                K._prefetch_slot(j, heap, hkey, hpos)
+                if ahead:
+                    K._prefetch_slot(j, heap, hkey, hpos)
             c = _cycles()
             cyc[5] += c - b
             K._collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
@@ -200,7 +204,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
         h = _cycles()
         if far:
             K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                              ev_kind, ev_j, ev_jc, hpos, ip)
+                              ev_kind, ev_j, ev_jc, hpos, ip, ahead)
         cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start

@@ -60,6 +60,9 @@ RAPID_MAX = 100000
 #: the partners' rows are prefetched before a collision from this N on (below it the state
 #: stays in the core's cache and the prefetches cost more than they save)
 PREFETCH_MIN_N = 2048
+#: from this N on (the state far larger than the core's cache) the next event's partners are
+#: prefetched one event ahead and the heap around the partner's slot before a collision
+PREFETCH_AHEAD_MIN_N = 16384
 #: an event bound of run_events that is never reached
 NO_LIMIT = 2 ** 62
 #: a full list shrinks every shell by this factor (then all lists are rebuilt) ...
@@ -692,12 +695,12 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_kind,
-                    ev_j, ev_jc, hpos, ip):
+                    ev_j, ev_jc, hpos, ip, ahead):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
-    partner of the next event (whose own rows were prefetched one event ago) with the hot rows
-    of the next event's list, or, when the next event rebuilds a list, the lists and rows of
-    the neighbours it leaves.  The particles
+    partner of the next event (whose own rows were prefetched one event ago) and, with
+    ``ahead``, the hot rows of the next event's list, or, when the next event rebuilds a list,
+    the lists and rows of the neighbours it leaves.  The particles
     of successive events are scattered over the box: this way their cache misses overlap with
     an event's work instead of each stalling the event that needs them."""
     n = heap.shape[0]
@@ -713,9 +716,10 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
     if ev_kind[a] == EV_COLLISION:
         _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
                       ev_j, ev_jc, hpos, ip)
-        # a predicts again after its event, valid or not: its partners' hot rows now, a
-        # whole event before they are read (a's list was prefetched one event ago)
-        _prefetch_partners(a, hot, nbr, nn)
+        if ahead:
+            # a predicts again after its event, valid or not: its partners' hot rows now, a
+            # whole event before they are read (a's list was prefetched one event ago)
+            _prefetch_partners(a, hot, nbr, nn)
     else:
         for k in range(nn[a]):
             p = nbr[a, k]
@@ -740,6 +744,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
     that the helpers called per event do not count references to their array arguments: those
     atomic increments took a fifth of the run time."""
     far = hot.shape[0] >= PREFETCH_MIN_N
+    ahead = hot.shape[0] >= PREFETCH_AHEAD_MIN_N
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
         i = heap[0]
         t = hkey[0]  # i's event time
@@ -761,14 +766,17 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                                                          ev_jc, count, fp, clk, pbuf))
                 if far:
                     _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
-                                    nn, ev_kind, ev_j, ev_jc, hpos, ip)
+                                    nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
                 continue
             if far:
-                # start loading j's partners' hot rows (read by its prediction after the
-                # collision; i's were prefetched an event ago): their misses overlap with the
-                # collision arithmetic
+                # start loading the partners' hot rows (read by the two predictions after the
+                # collision; with ``ahead`` i's were prefetched an event ago): their misses
+                # overlap with the collision arithmetic
+                if not ahead:
+                    _prefetch_partners(i, hot, nbr, nn)
                 _prefetch_partners(j, hot, nbr, nn)
-                _prefetch_slot(j, heap, hkey, hpos)
+                if ahead:
+                    _prefetch_slot(j, heap, hkey, hpos)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
             heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
@@ -787,7 +795,7 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 return LOOP_LISTFULL
         if far:
             _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                            ev_kind, ev_j, ev_jc, hpos, ip)
+                            ev_kind, ev_j, ev_jc, hpos, ip, ahead)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
