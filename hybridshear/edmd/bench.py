@@ -228,7 +228,7 @@ def run_timed(sim: Simulation, events: int, cyc: np.ndarray) -> None:
     added to ``cyc``), rebasing the clock between its calls as
     :func:`hybridshear.edmd.kernel.run_events` does; stops early on a failure or a full list."""
     cnt = sim.s["cnt"]
-    scratch = NB.link_scratch(sim.s["ip"])
+    scratch = NB.link_scratch(sim.s["ip"], sim.s["nbr"])
     pbuf = K.pair_buffer(sim.s["nbr"])
     end = int(cnt[L.C_EVENTS]) + events
     while True:
@@ -312,7 +312,7 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     _predict_every(1, kp, kc, ke, kq, order, pbuf)  # compile
     t_pred, _ = _cpu(_predict_every, reps, kp, kc, ke, kq, order, pbuf)
     t_pred /= reps * n
-    scratch, lbuf = NB.link_scratch(sim.s["ip"]), K.pair_buffer(kc.nbr)
+    scratch, lbuf = NB.link_scratch(sim.s["ip"], kc.nbr), K.pair_buffer(kc.nbr)
     kp, kc, ke, kt, kq = fresh()
     _rebuild_every(kp, kc, kt, kq, order[:10], scratch, lbuf)  # compile
     kp, kc, ke, kt, kq = fresh()

@@ -810,7 +810,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
     The containers are unpacked once here: the per-event helpers take plain arrays (passing the
     containers down costs ~20 % per event)."""
     cnt, fp, clk = T.cnt, Q.fp, Q.clk
-    scratch = NB.link_scratch(Q.ip)
+    scratch = NB.link_scratch(Q.ip, C.nbr)
     pbuf = pair_buffer(C.nbr)
     while True:
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,

@@ -260,9 +260,16 @@ def _unlist(i, j, nbr, nn):
 def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
-    full (the caller then rebuilds every list with a smaller shell)."""
-    for k in range(nn[i]):
-        _unlist(i, nbr[i, k], nbr, nn)
+    full (the caller then rebuilds every list with a smaller shell).
+
+    A partner that stays listed keeps its list as it is (most do: the shell moved by about
+    its radius); only the pairs gained are entered in the partners' lists and the pairs lost
+    removed from them, so that the rows of the kept partners are not written."""
+    _, old, keep = _scratch_parts(scratch, nbr.shape[1])
+    m_old = nn[i]
+    for k in range(m_old):
+        old[k] = nbr[i, k]
+        keep[k] = 0
     nn[i] = 0
     ox, oy, oz = cell_of(epoch_x(ctr, tb, i, fp), ctr[i, 1], ctr[i, 2], fp, ip)
     cell_remove(i, cell_id(ox, oy, oz, ip), head, nxt)
@@ -271,8 +278,13 @@ def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lb
     ctr[i, 2] = pos[i, 2]
     tb[i] = t
     if fp[GAMMA] > 0.0:
-        return _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
-    return _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)
+        ok = _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_old)
+    else:
+        ok = _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_old)
+    for k in range(m_old):
+        if keep[k] == 0:
+            _unlist(i, old[k], nbr, nn)
+    return ok
 
 
 #: candidates gathered by :func:`_link` before they are tested in one loop (its buffers' size)
@@ -280,11 +292,21 @@ LINK_CHUNK = 128
 
 
 @njit(cache=True)
-def link_scratch(ip):
-    """The int64 work array of :func:`relist`: room for the candidate cells (9·max(ncx, 3))
-    followed by the ids of up to ``LINK_CHUNK`` gathered candidates.  (Its float work buffer
-    ``lbuf``, at least (4, LINK_CHUNK), is the prediction's, ``kernel.pair_buffer``.)"""
-    return np.empty(9 * max(ip[NCX], 3) + LINK_CHUNK, np.int64)
+def link_scratch(ip, nbr):
+    """The int64 work array of :func:`relist` for lists ``nbr``: room for the candidate cells
+    (9·max(ncx, 3)) followed by the ids of up to ``LINK_CHUNK`` gathered candidates, the old
+    list and its flags (:func:`_scratch_parts`).  (Its float work buffer ``lbuf``, at least
+    (4, LINK_CHUNK), is the prediction's, ``kernel.pair_buffer``.)"""
+    return np.empty(9 * max(ip[NCX], 3) + LINK_CHUNK + 2 * nbr.shape[1], np.int64)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _scratch_parts(scratch, kmax):
+    """The gathered ids, the old list and its kept flags in ``scratch`` (:func:`link_scratch`)
+    for lists of room ``kmax``."""
+    n = scratch.shape[0]
+    return (scratch[n - 2 * kmax - LINK_CHUNK:n - 2 * kmax], scratch[n - 2 * kmax:n - kmax],
+            scratch[n - kmax:])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -325,9 +347,9 @@ def _test_chunk(m, buf, delta, fp):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _list_chunk(i, m, ids, buf, nbr, nn, cnt):
-    """Enter the pairs of i with the listed candidates of the chunk (in the order gathered) on
-    both sides; False when a list was full."""
+def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
+    """Enter the pairs of i with the listed candidates of the chunk (in the order gathered)
+    (:func:`_list_pair`); False when a list was full."""
     # the listed ids moved to the front of ``ids`` without branches (which candidates are
     # listed is random), then entered
     w = 0
@@ -335,17 +357,25 @@ def _list_chunk(i, m, ids, buf, nbr, nn, cnt):
         j = ids[k]
         ids[w] = j
         w += (buf[3, k] != 0.0) & (j != i)
-    return _list_ids(i, w, ids, nbr, nn, cnt)
+    return _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _list_pair(i, j, nbr, nn, cnt):
-    """Enter the pair i, j in both lists; False when one is full."""
+def _list_pair(i, j, nbr, nn, cnt, old, keep, m_old):
+    """Enter the pair i, j in i's list and, unless j is one of i's ``m_old`` old partners
+    ``old`` (then flagged in ``keep``: j's list still holds i), in j's; False when a list is
+    full."""
     kmax = nbr.shape[1]
-    if nn[i] >= kmax or nn[j] >= kmax:
+    q = -1
+    for k in range(m_old):  # (without a branch: where j is found is random)
+        q = k if old[k] == j else q
+    if nn[i] >= kmax or (q < 0 and nn[j] >= kmax):
         return False
     nbr[i, nn[i]] = j
     nn[i] += 1
+    if q >= 0:
+        keep[q] = 1
+        return True
     nbr[j, nn[j]] = i
     nn[j] += 1
     if nn[j] > cnt[C_NNMAX]:
@@ -354,7 +384,7 @@ def _list_pair(i, j, nbr, nn, cnt):
 
 
 @njit(cache=True, error_model="numpy")
-def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
+def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_old):
     """:func:`_link` without shear: the pairs rarely need a wrap and the test is cheap, so the
     candidates are tested one by one as the cells' lists are walked (faster here)."""
     delta = image_offset(t, fp, clk)
@@ -363,29 +393,31 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch):
     c2 = np.float64(ctr[i, 2])
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    _, old, keep = _scratch_parts(scratch, nbr.shape[1])
     ok = True
     for q in range(nc):
         j = head[scratch[q]]
         while j >= 0:
             if j != i and listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
                                  delta, fp):
-                ok &= _list_pair(i, j, nbr, nn, cnt)
+                ok &= _list_pair(i, j, nbr, nn, cnt, old, keep, m_old)
             j = nxt[j]
     return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _list_ids(i, w, ids, nbr, nn, cnt):
+def _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old):
     """Enter the pairs of i with ``ids[:w]`` in that order; False when a list was full."""
     ok = True
     for k in range(w):
-        ok &= _list_pair(i, ids[k], nbr, nn, cnt)
+        ok &= _list_pair(i, ids[k], nbr, nn, cnt, old, keep, m_old)
     return ok
 
 
 @njit(cache=True, error_model="numpy")
-def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
-    """List i (centre built at t) against every centre in the cells (both sides), then put i
+def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_old):
+    """List i (centre built at t) against every centre in the cells (both sides; ``m_old``:
+    the length of i's old list, kept in ``scratch``, :func:`_list_pair`), then put i
     in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered
     ``LINK_CHUNK`` at a time (walking the cells' lists), tested in one loop and entered in the
     order found (:func:`_test_chunk`: many pairs need a wrap, which costs mispredicted branches
@@ -397,7 +429,7 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
     ok = True
-    ids = scratch[scratch.shape[0] - LINK_CHUNK:]
+    ids, old, keep = _scratch_parts(scratch, nbr.shape[1])
     m = 0
     for q in range(nc):
         j = head[scratch[q]]
@@ -409,11 +441,11 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
             m += 1
             if m == LINK_CHUNK:
                 _test_chunk(m, lbuf, delta, fp)
-                ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt)
+                ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt, old, keep, m_old)
                 m = 0
             j = nxt[j]
     _test_chunk(m, lbuf, delta, fp)
-    ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt)
+    ok &= _list_chunk(i, m, ids, lbuf, nbr, nn, cnt, old, keep, m_old)
     return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
 
 
@@ -433,7 +465,7 @@ def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
     particles taken in ``order``.  Returns False when a list overflowed."""
     head[:] = -1
     nn[:] = 0
-    scratch = link_scratch(ip)
+    scratch = link_scratch(ip, nbr)
     lbuf = np.empty((4, LINK_CHUNK))
     ok = True
     for i in order:
@@ -441,9 +473,9 @@ def link_all(t, order, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk):
         ctr[i, 1] = pos[i, 1]
         ctr[i, 2] = pos[i, 2]
         tb[i] = t
-        if not (_link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
+        if not (_link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, 0)
                 if fp[GAMMA] > 0.0 else
-                _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch)):
+                _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, 0)):
             ok = False
     return ok
 
