@@ -4,11 +4,17 @@ Numba's on-disk cache (``cache=True``) keys a function on its own source file on
 compiled function also holds the code of the functions it calls (inlined or linked) and the
 module constants it reads, from other files.  After an edit to ``neighbours.py`` alone, the
 cached ``kernel.py`` functions that call its helpers go on running the old code.  A fresh clone
-is not affected (it has no cache); a developer's tree is.
+is not affected (it has no cache); a developer's tree is.  (Numba stamps a function's own
+file by a digest, not by its time, so an edit there is caught; the files it calls into are
+not stamped.)
 
-``python tools/edmd_cache_check.py`` lists every cache entry (``.nbc`` file) of the functions of
-the ``hybridshear.edmd`` modules that is older than a ``hybridshear`` source file its module
-imports (directly or through the modules it imports), and exits with 1 if there is one;
+The check goes by modification times: a checkout or rebase that rewrites an imported file
+with the same content also counts as newer (clear and go on; nothing is lost but a compile).
+
+``python tools/edmd_cache_check.py`` lists every live cache entry (``.nbc`` file of an index that
+matches its function's own file, which Numba would load) of the functions of the
+``hybridshear.edmd`` modules that is older than a ``hybridshear`` source file its module imports
+(directly or through the modules it imports), and exits with 1 if there is one;
 ``--clear`` deletes those functions' entries (Numba then compiles them afresh).  The test
 ``tests/test_edmd_kernel.py::test_no_numba_cache_is_older_than_its_code`` runs the same check.
 """
@@ -78,9 +84,11 @@ def stale_entries(package: str = "hybridshear.edmd") -> list[tuple[Path, Path]]:
             cache_file = getattr(cache, "_cache_file", None)
             if cache_file is None:  # a NullCache (cache=False)
                 continue
-            base = Path(cache_file._index_path).name[:-len(".nbi")]
-            for entry in Path(cache.cache_path).glob(base + ".*.nbc"):
-                if entry.stat().st_mtime < t_dep:
+            # the entries Numba would load: those of an index that matches the function's own
+            # file (after an edit to that file Numba compiles afresh by itself)
+            for name in cache_file._load_index().values():
+                entry = Path(cache.cache_path) / name
+                if entry.is_file() and entry.stat().st_mtime < t_dep:
                     out.append((entry, newest))
     return out
 
