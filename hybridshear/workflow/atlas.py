@@ -598,16 +598,24 @@ def runs_consistent(docs: list[dict]) -> bool:
     9 300, 38 000, 120 000 collisions per particle) are not averaged."""
     from scipy.stats import chi2 as chi2_dist
     for k in OBSERVABLES:
-        ve = [value(x, k) for x in docs]
-        ve = [(v, e) for v, e in ve if math.isfinite(v) and math.isfinite(e) and e > 0]
-        if len(ve) < 2:
-            continue
-        w = np.array([1.0 / e ** 2 for _, e in ve])
-        y = np.array([v for v, _ in ve])
-        m = float(np.sum(w * y) / np.sum(w))
-        if chi2_dist.sf(float(np.sum(w * (y - m) ** 2)), len(ve) - 1) < CONSISTENT_P:
+        wm = _weighted_mean(docs, k)
+        if wm is not None and wm[3] >= 2 and chi2_dist.sf(wm[2], wm[3] - 1) < CONSISTENT_P:
             return False
     return True
+
+
+def _weighted_mean(docs: list[dict], k: str) -> tuple[float, float, float, int] | None:
+    """Observable ``k`` of the runs ``docs`` averaged with weights 1/σ² (runs with a finite
+    value and a positive finite error): (mean, its error 1/√Σw, χ² of the scatter about the
+    mean, number of runs); None where no run has one."""
+    ve = [value(x, k) for x in docs]
+    ve = [(v, e) for v, e in ve if math.isfinite(v) and math.isfinite(e) and e > 0]
+    if not ve:
+        return None
+    w = np.array([1.0 / e ** 2 for _, e in ve])
+    y = np.array([v for v, _ in ve])
+    m = float(np.sum(w * y) / np.sum(w))
+    return m, 1.0 / math.sqrt(float(np.sum(w))), float(np.sum(w * (y - m) ** 2)), len(ve)
 
 
 def combine_runs(docs: list[dict]) -> dict:
@@ -622,13 +630,9 @@ def combine_runs(docs: list[dict]) -> dict:
     for k in OBSERVABLES:
         if k == "eta_star":
             continue
-        ve = [value(x, k) for x in docs]
-        ve = [(v, e) for v, e in ve if math.isfinite(v) and math.isfinite(e) and e > 0]
-        if not ve:
-            continue
-        w = np.array([1.0 / e ** 2 for _, e in ve])
-        obs[k] = float(np.sum(w * np.array([v for v, _ in ve])) / np.sum(w))
-        errs[k] = 1.0 / math.sqrt(float(np.sum(w)))
+        wm = _weighted_mean(docs, k)
+        if wm is not None:
+            obs[k], errs[k] = wm[0], wm[1]
     scene = dict(longest["scene"], produce=float(sum(float(x["scene"]["produce"])
                                                      for x in docs)))
     return {"scene": scene, "observables": obs, "errors": errs,
