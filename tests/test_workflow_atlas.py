@@ -470,8 +470,8 @@ def _near_critical(sc):
 def test_a_box_nearing_its_instability_gets_a_finite_box_reference():
     """φ = 0.1, e_n = 0.8: L_c 34.9 (measured); T rising ever faster with L toward it has no
     infinite-box limit: the reference is the largest box (its own value and error), L/L_c given;
-    the same numbers on a 1/N line, or off it the ordinary way (flattening as 1/N → 0), or in a
-    scene with no instability known (φ = 0.2, e_n = 0.7), stay 1/N extrapolations."""
+    the same numbers on a 1/N line, or off it the ordinary way (flattening as 1/N → 0), stay
+    1/N extrapolations."""
     sc, d = atlas.AtlasScene(0.1, 0.8), atlas.FULL
     lc = atlas.critical_length(sc.phi, sc.e_n)[0]
     assert 30.0 < lc < 40.0
@@ -503,10 +503,8 @@ def test_a_box_nearing_its_instability_gets_a_finite_box_reference():
     flat = atlas.reference(sc, d, curved)["T"]     # with the fourth size: the 1/N² fit
     assert flat["reference_kind"] == atlas.KIND_QUADRATIC
     assert flat["value"] == pytest.approx(3.0, abs=1e-9)
-    stable = atlas.AtlasScene(0.2, 0.7)
-    assert not math.isfinite(atlas.critical_length(0.2, 0.7)[0])
-    assert atlas.reference(stable, d, _Led(_near_critical(sc)))["T"]["reference_kind"] != \
-        atlas.KIND_FINITE
+    # (a scene with no USF instability known, φ = 0.2 e_n = 0.7, is judged on its own
+    # evidence, a slow mode and the unsheared heat mode: tests/test_workflow_atlas_rules.py)
 
 
 def test_a_finite_box_judges_edmd_at_its_own_n_and_sets_dsmc_and_theory_beside_it():

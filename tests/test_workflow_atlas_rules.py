@@ -122,3 +122,89 @@ def test_a_reference_above_target_gets_its_top_up_mostly_at_the_largest_box():
     assert max(cpu, key=cpu.get) == max(sizes)
     assert atlas.topup_scene(sc, d, led)["n_particles"] == max(sizes)
     assert "(top-up)" in atlas.scene_tasks(sc, d, led)["reference"][-1].what
+
+
+# ------------------------------------------- scenes without a valid infinite-box limit ------
+def _hom(doc, passed=True):
+    doc["checks"] = list(doc["checks"]) + [{"name": "homogeneity", "passed": passed,
+                                            "why": "worst Th2y: late mean 7 = 7 × its level; "
+                                                   "largest ratios"}]
+    if not passed:
+        doc["status"] = "warning"
+    return doc
+
+
+def _phi02(slow=True, sc=atlas.AtlasScene(0.2, 0.7), t4000=0.62):
+    """φ 0.2 e_n 0.7 as the store holds it: T 0.5276 … 0.5555 over N 500 … 2916 (off its 1/N
+    line, ever faster), N·c·σ² of T 23 → 455 (``slow``; else flat), N 4000 failing homogeneity
+    on a temperature amplitude (dropped)."""
+    rows = [(500, 18000.0, 0.5276, 0.0016), (864, 7600.0, 0.5325, 0.0021),
+            (1372, 24000.0, 0.5377, 0.0011), (2916, 39000.0, 0.5555, 0.0020)]
+    docs = []
+    for i, (n, c, t, rel) in enumerate(rows):
+        if not slow:   # N·c·σ² of the smallest box at every size
+            rel = 0.0016 * math.sqrt(500 * 18000.0 / (n * c))
+        docs.append(_hom(_doc(sc, n, c, 100 + i, t, rel)))
+    docs.append(_hom(_doc(sc, 4000, 40000.0, 200, t4000, 0.008), passed=False))
+    return sc, docs
+
+
+def test_a_slow_mode_beyond_the_heat_mode_size_gives_a_finite_box_below_it():
+    """No critical size of uniform shear flow is known at φ 0.2 e_n 0.7, but T rises ever
+    faster with L, N·c·σ² grows ×20 and the unsheared heat mode's L_c (16.9) is crossed: the
+    reference is the largest box below BOX_SAFETY L_c (N 864, L 13.1), its own value and error;
+    the quadratic 1/N² fit (which 4 sizes would allow) is not used."""
+    sc, docs = _phi02()
+    d = atlas.FULL
+    assert not math.isfinite(atlas.critical_length(0.2, 0.7)[0])
+    lh = atlas.heat_mode_length(0.2, 0.7)
+    assert 15.3 < lh < 19.7          # between the boxes of N 1372 and 2916
+    led = _Store(docs)
+    used, dropped = atlas.size_plan(sc, d, led)
+    assert 4000 in dropped and dropped[4000].startswith("not homogeneous")
+    ref = atlas.reference(sc, d, led)
+    t = ref["T"]
+    assert t["reference_kind"] == atlas.KIND_FINITE and t["reference_size"] == 864
+    assert t["value"] == pytest.approx(0.5325, rel=1e-12)
+    assert t["L_over_Lc"] == pytest.approx(atlas.box_side(864, 0.2) / lh, rel=1e-12)
+    assert t["L_over_Lc"] <= atlas.BOX_SAFETY < atlas.box_side(1372, 0.2) / lh
+    assert "heat mode" in t["finite_box_why"] and "slow mode" in t["finite_box_why"]
+    assert all(r["reference_kind"] == atlas.KIND_FINITE for r in ref.values())
+    # T at ±0.21 %: above the target, so one run at the box, after which it converges
+    assert not t["converged"] and t["homogeneity_verified"]
+    top = atlas.finite_topup_scene(sc, d, led)
+    assert top["n_particles"] == 864 and top["seed"] not in {x["scene"]["seed"] for x in docs}
+    rel = 0.0021 * math.sqrt(7600.0 / top["produce"])          # σ² ∝ 1/c
+    more = _hom(_doc(sc, 864, top["produce"], 0, 0.5325, 0.0021))
+    more["scene"], more["errors"] = top, {k: rel * v for k, v in more["observables"].items()}
+    after = atlas.reference(sc, d, _Store(docs + [more]))
+    assert after["T"]["converged"] and atlas.finite_topup_scene(sc, d, _Store(docs + [more])) \
+        is None
+    # a homogeneous box whose noise falls as 1/(N c) has no slow mode: no finite box
+    sc2, flat = _phi02(slow=False)
+    assert atlas.reference(sc2, d, _Store(flat))["T"]["reference_kind"] != atlas.KIND_FINITE
+
+
+def test_the_box_evidence_without_any_critical_size_is_no_infinite_box_reference(monkeypatch):
+    """With the same evidence but no critical size computed at all, there is no box to stop
+    below: no infinite-box reference, said so, not converged, and no 1/N² fit."""
+    monkeypatch.setattr(atlas, "heat_mode_length", lambda phi, e_n: math.inf)
+    sc, docs = _phi02(t4000=0.5555)
+    docs = docs[:-1]                      # nor a broken box of its own
+    ref = atlas.reference(sc, atlas.FULL, _Store(docs))
+    assert all(r["reference_kind"] == atlas.KIND_LINE and not r["converged"]
+               for r in ref.values())
+    assert "no infinite-box reference" in ref["T"]["finite_box_why"]
+    assert atlas.finite_topup_scene(sc, atlas.FULL, _Store(docs)) is None
+
+
+def test_a_dense_scene_past_the_heat_mode_size_on_its_line_keeps_its_extrapolation():
+    """φ 0.5 e_n 0.7: the boxes of N 1372 and 4000 are beyond the unsheared heat mode's L_c
+    (10.1: the shear stabilises it), T on its 1/N line: the extrapolation stands."""
+    sc, d = atlas.AtlasScene(0.5, 0.7), atlas.FULL
+    assert atlas.box_side(1372, 0.5) > atlas.heat_mode_length(0.5, 0.7)
+    docs = [_hom(_doc(sc, n, 4000.0, i, 0.30 - 20.0 / n, 0.002 * math.sqrt(500 / n)))
+            for i, n in enumerate(atlas.reference_sizes(sc, d))]
+    t = atlas.reference(sc, d, _Store(docs))["T"]
+    assert t["reference_kind"] == atlas.KIND_LINE and t["value"] == pytest.approx(0.30)
+    assert "finite_box_why" not in t

@@ -958,7 +958,9 @@ def reference_estimate_parts(sc: AtlasScene, d: Design, led: Ledger) -> tuple[fl
     for pr in probes_needed(sc, d, led):
         total += kap * pr["n_particles"] * (d.ref_equilibrate + float(pr["produce"]))
     plan_ = topup_plan(sc, d, led, waiting=True)
-    return total, (plan_["cpu_s"] if plan_ is not None else 0.0)
+    fin = finite_topup_scene(sc, d, led)
+    top = kap * fin["n_particles"] * (d.ref_equilibrate + float(fin["produce"])) if fin else 0.0
+    return total, (plan_["cpu_s"] if plan_ is not None else top)
 
 
 #: a reference whose :func:`topup_plan` needs more CPU seconds than this plans no top-up (it is
@@ -1097,6 +1099,31 @@ def topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
                       _seed(sc, n, "topup", len(size_docs(sc, n, d, led))), d.n_blocks)
 
 
+def finite_topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
+    """The next run of a finite-box reference above its target, or None: at the reference
+    box, with a seed of its own, as long as the variance of its clean runs says the box still
+    needs (σ² ∝ 1/c: (rel/target)² × the production so far × ``d.safety``, less it), at least
+    ``d.pilot_produce``, at most ``d.max_produce``.  None where the reference is converged or
+    no finite box, the box's homogeneity is not yet judged (a probe comes first) or its clean
+    runs disagree (a box that heats slowly: one more run would not be averaged)."""
+    ref = reference(sc, d, led)
+    rs = [r for r in ref.values() if r.get("reference_kind") == KIND_FINITE]
+    if not rs or all(r["converged"] for r in ref.values()) \
+            or not all(r.get("homogeneity_verified") for r in rs):
+        return None
+    n = rs[0]["reference_size"]
+    clean = [x for x in size_docs(sc, n, d, led) if clean_run(x)]
+    if not clean or not runs_consistent(clean):
+        return None
+    have = float(combine_runs(clean)["scene"]["produce"])
+    worst = max(r["rel_error"] for r in rs if r["reference_size"] == n)
+    need = (worst / d.target) ** 2 * have * d.safety - have
+    if not need > 0:
+        return None
+    return edmd_scene(sc, n, d.ref_equilibrate, _round_up(need, d.pilot_produce, d.max_produce),
+                      _seed(sc, n, "topup", len(size_docs(sc, n, d, led))), d.n_blocks)
+
+
 def pilot_estimate(sc: AtlasScene, d: Design, led: Ledger) -> tuple[float, float] | None:
     """(CPU seconds of the first production round of every size as the pilot predicted it, CPU
     seconds all production rounds took) for a scene whose reference runs are all done; None
@@ -1145,7 +1172,7 @@ def scene_tasks(sc: AtlasScene, d: Design, led: Ledger) -> dict[str, list[Task]]
     for pr in probes_needed(sc, d, led):
         out["reference"].append(Task("edmd", pr, f"{sc.name} homogeneity probe N="
                                      f"{pr['n_particles']} c={pr['produce']:g}", ()))
-    top = topup_scene(sc, d, led)
+    top = topup_scene(sc, d, led) or finite_topup_scene(sc, d, led)
     if top is not None and led.get(top) is None:
         out["reference"].append(Task("edmd", top, f"{sc.name} reference N="
                                      f"{top['n_particles']} c={top['produce']:g} (top-up)", ()))
@@ -1390,6 +1417,24 @@ def critical_length(phi: float, e_n: float) -> tuple[float, str]:
     return (lim / BOX_SAFETY if math.isfinite(lim) else math.inf), why
 
 
+def _rise_steepening(ns: list[int], vals: list[float], errs: list[float], fit: dict
+                     ) -> tuple[float, float] | None:
+    """(1/N chord between the two largest boxes, between the two smallest) where ``vals`` lie
+    off their v∞ + b/N line (χ² probability below :data:`FIT_P_MIN`), rise from the smallest
+    box to the largest by more than :data:`RESOLVED_SIGMA` combined errors and rise ever
+    faster with L (the chord steepens toward 1/N → 0); None otherwise."""
+    if len(ns) < 3 or not fit.get("fit_p", 1.0) < FIT_P_MIN:
+        return None
+    o = np.argsort(ns)
+    n_, v, e = (np.asarray(a, float)[o] for a in (ns, vals, errs))
+    x = 1.0 / n_
+    if not v[-1] - v[0] > RESOLVED_SIGMA * math.hypot(e[-1], e[0]):
+        return None
+    hi = (v[-1] - v[-2]) / (x[-1] - x[-2])
+    lo = (v[1] - v[0]) / (x[1] - x[0])
+    return (hi, lo) if hi < lo else None
+
+
 def finite_box_evidence(ns: list[int], vals: list[float], errs: list[float], fit: dict,
                         phi: float, lc: float) -> str | None:
     """Why the sizes ``ns`` of a scene have no infinite-box limit, or None.
@@ -1402,24 +1447,108 @@ def finite_box_evidence(ns: list[int], vals: list[float], errs: list[float], fit
     :data:`FIT_P_MIN`), (iii) T rises with L beyond :data:`RESOLVED_SIGMA` combined errors from
     the smallest box to the largest and (iv) ever faster: the 1/N slope between the two largest
     boxes is steeper than between the two smallest (an ordinary finite-size series flattens as
-    1/N → 0; a box nearing its instability steepens)."""
-    if not math.isfinite(lc) or len(ns) < 3 or not fit.get("fit_p", 1.0) < FIT_P_MIN:
+    1/N → 0; a box nearing its instability steepens).  (:func:`no_limit_evidence` adds the
+    scenes whose critical size only the unsheared heat mode or a broken box of their own gives.)"""
+    if not math.isfinite(lc):
         return None
-    o = np.argsort(ns)
-    n_, v, e = (np.asarray(a, float)[o] for a in (ns, vals, errs))
-    x = 1.0 / n_
-    rise = v[-1] - v[0]
-    if not rise > RESOLVED_SIGMA * math.hypot(e[-1], e[0]):
+    chords = _rise_steepening(ns, vals, errs, fit)
+    if chords is None:
         return None
-    hi = (v[-1] - v[-2]) / (x[-1] - x[-2])
-    lo = (v[1] - v[0]) / (x[1] - x[0])
-    if not hi < lo:
-        return None
-    ls = [box_side(int(m), phi) for m in n_]
+    hi, lo = chords
+    v = np.asarray(vals, float)[np.argsort(ns)]
+    ls = [box_side(int(m), phi) for m in sorted(ns)]
     return (f"T rises with L ({', '.join(f'{t:.4g}' for t in v)} at L = "
             f"{', '.join(f'{q:.1f}' for q in ls)}), ever faster toward L_c = {lc:.1f} "
             f"(1/N slope {hi:.3g} between the two largest boxes against {lo:.3g} between the "
             f"two smallest; χ² {fit['chi2']:.3g} for the 1/N line): no infinite-box limit")
+
+
+#: the slow-mode signature of a box nearing its instability: N·c·σ_rel² of T (the variance of
+#: the box-mean temperature times the particle collisions behind it, constant for a homogeneous
+#: box, since the variance of an intensive mean falls as 1/(N c)) grows by at least this factor
+#: from the smallest box in use to the largest.  Measured (atlas store, 1240 documents): ×17 and
+#: ×41 at φ 0.1 e_n 0.8 and 0.7 (USF critical size known), ×20 and ×8.2 at φ 0.2 e_n 0.7 and
+#: 0.8; at most ×5.6 in the scenes whose 1/N line passes (φ 0.05 e_n 0.7), flat within ×1.4 at
+#: φ 0.6.  (The ratio of two block-variance estimates of 20 blocks scatters by ≈ ±45 %.)
+SLOW_MODE_GROWTH = 4.0
+
+
+def slow_mode_growth(ns: list[int], docs: dict[int, dict]) -> float:
+    """N·c·σ_rel(T)² of the largest size in ``ns`` over that of the smallest (``docs``: the
+    document each size enters the fit with, its ``produce`` the summed production of the
+    runs averaged); nan where either is missing."""
+    def amp(n):
+        v, e = value(docs[n], "T")
+        if not (math.isfinite(v) and v and math.isfinite(e) and e > 0):
+            return math.nan
+        return n * float(docs[n]["scene"]["produce"]) * (e / v) ** 2
+    lo, hi = amp(min(ns)), amp(max(ns))
+    return hi / lo if lo > 0 else math.nan
+
+
+@functools.lru_cache(maxsize=None)
+def heat_mode_length(phi: float, e_n: float) -> float:
+    """L_c (d) of the heat (clustering) mode of the unsheared homogeneous cooling state at
+    α = e_n (:func:`hybridshear.theory.hcs_stability.critical_sizes`), inf where none."""
+    from hybridshear.theory.hcs_stability import critical_sizes
+    try:
+        return float(critical_sizes(e_n, min(phi, 0.58))[1])
+    except ValueError:
+        return math.inf
+
+
+def instability_length(sc: AtlasScene, dropped: dict[int, str]) -> tuple[float, str]:
+    """(L_c, where it comes from) that a scene with the slow-mode signature is judged against:
+    the smallest of the critical size of uniform shear flow (:func:`critical_length`), the
+    side of the smallest box of the scene dropped as not homogeneous in a density or
+    temperature amplitude (a measured upper bound, ``dropped`` from :func:`size_plan`) and the
+    heat-mode critical size of the unsheared cooling state (:func:`heat_mode_length`; smooth
+    spheres).  The last two are no critical sizes of the sheared flow (the shear stabilises
+    the heat mode: the dense scenes' boxes exceed it with their 1/N lines intact), so they
+    count only with the box's own evidence (:func:`no_limit_evidence`)."""
+    cands = []
+    lc, why = critical_length(sc.phi, sc.e_n)
+    if math.isfinite(lc):
+        cands.append((lc, why))
+    for n, reason in dropped.items():
+        if reason.startswith("not homogeneous"):
+            cands.append((box_side(n, sc.phi), f"N = {n} not homogeneous (measured)"))
+    if not sc.rough:
+        lh = heat_mode_length(sc.phi, sc.e_n)
+        if math.isfinite(lh):
+            cands.append((lh, f"heat mode of the unsheared cooling state {lh:.1f}"))
+    return min(cands) if cands else (math.inf, "no instability known")
+
+
+def no_limit_evidence(sc: AtlasScene, ns: list[int], docs: dict[int, dict], fit: dict,
+                      dropped: dict[int, str]) -> tuple[str, float, str] | None:
+    """Why the sizes ``ns`` of ``sc`` (T fit ``fit``, documents ``docs``) have no valid
+    infinite-box limit although no critical size of uniform shear flow is known, or None:
+    (why, L_c, its source); L_c inf where none is computed at all.
+
+    The box's own evidence: T off its 1/N line, rising beyond :data:`RESOLVED_SIGMA` and ever
+    faster with L (as :func:`finite_box_evidence`), and a slow mode growing with L (N·c·σ² of
+    T up by :data:`SLOW_MODE_GROWTH`: :func:`slow_mode_growth`).  With it, the critical size is
+    the smallest of :func:`instability_length` (the unsheared heat mode: φ 0.2 e_n 0.7, L_c
+    16.9, crossed between N 1372 and 2916, where T starts to rise fast)."""
+    chords = _rise_steepening(ns, fit["size_values"], fit["size_errors"], fit)
+    if chords is None:
+        return None
+    growth = slow_mode_growth(ns, docs)
+    if not growth >= SLOW_MODE_GROWTH:
+        return None
+    lc, src = instability_length(sc, dropped)
+    hi, lo = chords
+    v = np.asarray(fit["size_values"], float)[np.argsort(ns)]
+    ls = [box_side(int(m), sc.phi) for m in sorted(ns)]
+    why = (f"T rises with L ({', '.join(f'{t:.4g}' for t in v)} at L = "
+           f"{', '.join(f'{q:.1f}' for q in ls)}) ever faster (1/N slope {hi:.3g} between the "
+           f"two largest boxes against {lo:.3g} between the two smallest; χ² {fit['chi2']:.3g} "
+           f"for the 1/N line) and a slow mode grows with L (N·c·σ² of T ×{growth:.3g} from "
+           f"the smallest box to the largest)"
+           + (f"; L_c = {lc:.1f} ({src})" if math.isfinite(lc) else
+              "; no critical size computed") + ": no infinite-box limit")
+    return why, lc, src
 
 
 KIND_LINE = "1/N extrapolation"
@@ -1475,23 +1604,37 @@ def _reference(sc: AtlasScene, d: Design, led: Ledger, _base: bool) -> dict[str,
     t = fits.get("T")   # the physics first: a box nearing its instability is no curvature
     why_fb = (finite_box_evidence(t["sizes"], t["size_values"], t["size_errors"], t, sc.phi, lc)
               if t else None)
+    lc_fb, n_lim, why_none = lc, math.inf, None
+    if t and not why_fb:   # no critical size of USF known: the box's own evidence
+        ev = no_limit_evidence(sc, t["sizes"], docs, t, dropped)
+        if ev is not None:
+            why, lc_ev, _ = ev
+            below = [n for n in t["sizes"] if box_side(n, sc.phi) <= BOX_SAFETY * lc_ev]
+            if below and math.isfinite(lc_ev):   # the reference box stays below BOX_SAFETY L_c, as box_limit keeps it
+                lc_fb, n_lim = lc_ev, max(below)
+                why_fb = (why + f"; the reference is the largest box below {BOX_SAFETY:g} L_c, "
+                          f"N = {n_lim}")
+            else:
+                why_none = (why + ("" if not math.isfinite(lc_ev) else
+                                   f"; no box in use below {BOX_SAFETY:g} L_c")
+                            + ": no infinite-box reference")
     for k, fit in fits.items():
-        if not why_fb and fit["n_sizes"] >= 4 and fit["fit_p"] < FIT_P_MIN:
+        if not (why_fb or why_none) and fit["n_sizes"] >= 4 and fit["fit_p"] < FIT_P_MIN:
             q = extrapolate2(fit["sizes"], fit["size_values"], fit["size_errors"])
             if fit_p(q) >= FIT_P_MIN:
                 fit.update(line_value=fit["value"], line_error=fit["error"], value=q["value"],
                            error=q["error"], slope=q["slope"], slope_err=q["slope_err"],
                            curvature=q["curvature"], chi2=q["chi2"], dof=q["dof"],
                            fit_p=fit_p(q), reference_kind=KIND_QUADRATIC)
-        if why_fb:
-            n_ref = max(fit["sizes"])
+        if why_fb and any(n <= n_lim for n in fit["sizes"]):
+            n_ref = max(n for n in fit["sizes"] if n <= n_lim)
             i = fit["sizes"].index(n_ref)
             known = homogeneity_known(sc, n_ref, d, led)
             fit.update(line_value=fit["value"], line_error=fit["error"],
                        value=fit["size_values"][i], error=fit["size_errors"][i],
                        reference_kind=KIND_FINITE, reference_size=n_ref,
                        homogeneity_verified=known, finite_box_why=why_fb,
-                       L_over_Lc=box_side(n_ref, sc.phi) / lc)
+                       L_over_Lc=box_side(n_ref, sc.phi) / lc_fb)
             fit["rel_error"] = abs(fit["error"] / fit["value"]) if fit["value"] else math.nan
             fit["converged"] = bool(known and fit["rel_error"] <= d.target * (1 + 1e-9))
         else:
@@ -1499,7 +1642,9 @@ def _reference(sc: AtlasScene, d: Design, led: Ledger, _base: bool) -> dict[str,
             fit["L_over_Lc"] = box_side(max(fit["sizes"]), sc.phi) / lc
             fit["converged"] = bool(fit["n_sizes"] >= min(3, d.n_sizes)
                                     and fit["rel_error"] <= d.target * (1 + 1e-9)
-                                    and not fit["fit_p"] < FIT_P_MIN)
+                                    and not fit["fit_p"] < FIT_P_MIN and not why_none)
+            if why_none:
+                fit["finite_box_why"] = why_none
     return fits
 
 
