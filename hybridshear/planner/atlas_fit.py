@@ -112,6 +112,145 @@ def _keep_base(table: dict, base: dict, observables) -> list[str]:
     return kept
 
 
+#: checks whose failure says a run was still in its transient (its start not relaxed)
+TRANSIENT_CHECKS = ("steady_state_T", "steady_state_shear_stress", "equilibration_T",
+                    "equilibration_shear_stress", "ordering_Q6", "ordering_q6")
+#: an equilibration length is long enough at φ where at most this fraction of the runs that
+#: used it failed a check of :data:`TRANSIENT_CHECKS`
+TRANSIENT_RATE = 0.1
+#: the grid of c_f (collisions per particle) the noise correction is fitted on
+_CF_GRID = np.concatenate([[0.0], np.geomspace(10.0, 2.0e4, 200)])
+
+
+def _clean_row(r) -> bool:
+    """A usable run that failed no check (or, at most, homogeneity): its error is a noise."""
+    return r["status"] in ("ok", "warning") and (r.get("failed_checks") or "") in ("",
+                                                                                 "homogeneity")
+
+
+def repeat_rows(rows) -> list[dict[str, Any]]:
+    """Every EDMD run against the other runs of its own box (the same scene and N: reference
+    sizes, cheap settings, probes, top-ups, planner runs): per observable of :data:`PLANNED`
+    its relative deviation ``d`` from the inverse-variance mean of the clean runs at least
+    twice as long (runs that agree: χ² probability ≥ 0.01), its own block error ``rel`` and
+    the mean's ``rel_m`` (both relative to the mean), its run length ``c``, φ and whether it
+    is clean (:func:`_clean_row`)."""
+    from scipy.stats import chi2
+    box: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r["method"] != "edmd" or r["observable"] not in PLANNED or not math.isfinite(
+                r["value"]) or not (r["error"] > 0) or r["status"] not in ("ok", "warning"):
+            continue
+        box.setdefault(_scene(r) + (int(r["n_particles"]), r["observable"]), []).append(r)
+    out = []
+    for rs in box.values():
+        for x in rs:
+            others = [y for y in rs if y is not x and _clean_row(y)
+                      and y["produce"] >= 2.0 * x["produce"]]
+            if not others:
+                continue
+            w = np.array([1.0 / y["error"] ** 2 for y in others])
+            v = np.array([y["value"] for y in others])
+            m = float(np.dot(w, v) / w.sum())
+            if len(others) > 1 and chi2.sf(float(np.dot(w, (v - m) ** 2)), len(others) - 1) \
+                    < 0.01:
+                continue
+            if not m:
+                continue
+            out.append({"phi": x["phi"], "c": x["produce"], "d": (x["value"] - m) / abs(m),
+                        "rel": x["error"] / abs(m), "rel_m": 1.0 / math.sqrt(w.sum()) / abs(m),
+                        "clean": _clean_row(x), "scene": _scene(x), "n": int(x["n_particles"]),
+                        "observable": x["observable"]})
+    return out
+
+
+def noise_factor(c: float, c_f: float) -> float:
+    """σ_true/σ_block = √(1 + c_f/c) of a run of c collisions per particle (its block errors
+    miss the correlations longer than a block, c/20, whose share falls as 1/c)."""
+    return math.sqrt(1.0 + c_f / c)
+
+
+def z_values(rep: list[dict], c_f: float | None = None) -> np.ndarray:
+    """z = d/√((f σ)² + σ_m²) of :func:`repeat_rows` (f = :func:`noise_factor` at ``c_f``;
+    1 without it: the block errors as they are)."""
+    f2 = [1.0 + (c_f / r["c"] if c_f else 0.0) for r in rep]
+    return np.array([r["d"] / math.sqrt(f * r["rel"] ** 2 + r["rel_m"] ** 2)
+                     for r, f in zip(rep, f2)])
+
+
+def _fit_cf(rep: list[dict]) -> float:
+    """The c_f of :func:`noise_factor` that maximises the normal likelihood of the deviations
+    (variance (1 + c_f/c) σ² + σ_m²), on :data:`_CF_GRID`."""
+    d = np.array([r["d"] for r in rep])
+    s2 = np.array([r["rel"] ** 2 for r in rep])
+    m2 = np.array([r["rel_m"] ** 2 for r in rep])
+    c = np.array([r["c"] for r in rep])
+    best = None
+    for cf in _CF_GRID:
+        v = (1.0 + cf / c) * s2 + m2
+        nll = float(np.sum(d * d / v + np.log(v)))
+        if best is None or nll < best[0]:
+            best = (nll, float(cf))
+    return best[1]
+
+
+def fit_noise_correction(rows) -> dict[str, Any] | None:
+    """σ_true/σ_block of EDMD (:func:`noise_factor`) as a table of c_f in φ: per φ of the data
+    the c_f fitted (:func:`_fit_cf`) to the clean runs' deviations from the other runs of their
+    own box (:func:`repeat_rows`) at that φ and its neighbours in the table (a running window:
+    one φ alone holds 60–170 runs); None without such runs.  ``rms_z`` gives the width of z
+    before (block errors) and after."""
+    rep = [r for r in repeat_rows(rows) if r["clean"]]
+    phis = sorted({r["phi"] for r in rep})
+    if not phis:
+        return None
+    cf = []
+    for i, _ in enumerate(phis):
+        win = set(phis[max(0, i - 1):i + 2])
+        cf.append(_fit_cf([r for r in rep if r["phi"] in win]))
+    table = {"phi": phis, "c_f": cf}
+    after = np.concatenate([z_values([r for r in rep if r["phi"] == p], c) for p, c in
+                            zip(phis, cf)])
+    return dict(table, form="sigma = sigma_block * sqrt(1 + c_f/c)", n_runs=len(rep),
+                rms_z_block=float(np.sqrt(np.mean(z_values(rep) ** 2))),
+                rms_z_corrected=float(np.sqrt(np.mean(after ** 2))))
+
+
+def fit_equilibration(rows) -> dict[str, Any] | None:
+    """EDMD equilibration length (collisions per particle) per φ, from what the checks said
+    of the runs: the shortest equilibration of the data at that φ and its neighbours in the
+    table whose runs (at N of a disordered box,
+    :func:`hybridshear.planner.model.smallest_disordered_n`) failed a check of
+    :data:`TRANSIENT_CHECKS` at most :data:`TRANSIENT_RATE` of the time, at least the planner's
+    EDMD_EQ; where every length tried fails more often, twice the longest (φ 0.6: the pilots of
+    1000 + 1000 collisions per particle still order or drift in 5 of 33 runs).  None without
+    EDMD runs.  ``transient_failures`` gives per φ and length the failed and all runs."""
+    from hybridshear.planner.model import smallest_disordered_n
+    runs: dict[float, dict[float, list[bool]]] = {}
+    for r in rows:
+        if r["method"] != "edmd" or r["observable"] != "T" or r["status"] not in (
+                "ok", "warning") or not math.isfinite(r.get("equilibrate", math.nan)):
+            continue
+        if r["n_particles"] < smallest_disordered_n(r["phi"], r["e_n"]):
+            continue
+        failed = set((r.get("failed_checks") or "").split())
+        runs.setdefault(r["phi"], {}).setdefault(float(r["equilibrate"]), []).append(
+            bool(failed & set(TRANSIENT_CHECKS)))
+    if not runs:
+        return None
+    phis, vals, rates = sorted(runs), [], []
+    for i, _ in enumerate(phis):   # φ and its neighbours in the table, as the noise fit
+        by: dict[float, list[bool]] = {}
+        for q in phis[max(0, i - 1):i + 2]:
+            for e, f in runs[q].items():
+                by.setdefault(e, []).extend(f)
+        ok = [e for e in sorted(by) if np.mean(by[e]) <= TRANSIENT_RATE]
+        vals.append(max(EDMD_EQ, ok[0] if ok else 2.0 * max(by)))
+        rates.append({f"{e:g}": [int(sum(by[e])), len(by[e])] for e in sorted(by)})
+    return {"phi": phis, "value": vals, "transient_failures": rates,
+            "rule": f"shortest equilibration with transient-check failures <= {TRANSIENT_RATE:g}"}
+
+
 def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (),
                    base: dict | None = None) -> dict[str, Any]:
     """The planner model (schema ``hybridshear.plan_model/1``) fitted to the atlas's points
@@ -160,6 +299,12 @@ def fit_from_atlas(points_csv, exclude: Iterable[tuple[float, float, float]] = (
             "stat_A_e_n": stat_a_en,
             "finite_n": {"c0": float(math.exp(logc0)), "p": p_fn, "n_points": len(xs)},
             "equilibrate": EDMD_EQ, "produce_min": EDMD_CMIN}
+    noise = fit_noise_correction(smooth)
+    if noise is not None:
+        edmd["noise_correction"] = noise
+    eq = fit_equilibration(rows)
+    if eq is not None:
+        edmd["equilibrate_phi"] = eq
     rough = _fit_rough(rows)
     edmd["rough"] = rough if rough else base["edmd"].get("rough")
 

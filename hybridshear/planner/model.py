@@ -397,6 +397,37 @@ def _budget(tol: float, sys: float) -> float:
     return (tol - abs(sys)) / CONFIDENCE
 
 
+def noise_cf(model: dict, phi: float) -> float:
+    """c_f at φ of the EDMD noise correction σ = σ_block √(1 + c_f/c) (an atlas-fitted model's
+    ``edmd.noise_correction``, :func:`hybridshear.planner.atlas_fit.fit_noise_correction`);
+    0 without one (the block errors as they are)."""
+    t = model["edmd"].get("noise_correction")
+    return float(np.interp(phi, t["phi"], t["c_f"])) if t else 0.0
+
+
+def edmd_equilibrate(model: dict, phi: float) -> float:
+    """EDMD equilibration (collisions per particle) at φ: the atlas-fitted table
+    ``edmd.equilibrate_phi`` (:func:`hybridshear.planner.atlas_fit.fit_equilibration`),
+    interpolated, rounded up to 100; EDMD_EQ without one."""
+    t = model["edmd"].get("equilibrate_phi")
+    if not t:
+        return EDMD_EQ
+    return float(math.ceil(_interp(t, phi) / 100.0 - 1e-9) * 100.0)
+
+
+def edmd_sigma(a: float, n: int, c: float, c_f: float = 0.0) -> float:
+    """Relative error of an EDMD run of N particles and c collisions per particle:
+    A/√(N c) × √(1 + c_f/c)."""
+    return a / math.sqrt(n * c) * math.sqrt(1.0 + c_f / c)
+
+
+def edmd_length(a: float, b: float, n: int, c_f: float = 0.0) -> float:
+    """The run length c with :func:`edmd_sigma` = b: the positive root of
+    N b² c² − A² c − A² c_f = 0 (c = A²/(N b²) without the correction)."""
+    q = a * a / (n * b * b)
+    return 0.5 * (q + math.sqrt(q * q + 4.0 * q * c_f))
+
+
 def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False, n_max: int | None = None
               ) -> Option:
     """EDMD: over N from the smallest disordered one to the largest the model's finite-N law was
@@ -413,14 +444,16 @@ def plan_edmd(model, phi, e_n, obs, tol, rough: bool = False, n_max: int | None 
     nmin = smallest_disordered_n(phi, e_n)
     caps = [int(c) for c in (model["edmd"].get("n_max"), n_max) if c]
     top = max(min(caps), nmin) if caps else FCC_SIZES[-1]
+    eq = edmd_equilibrate(model, phi)
+    c_f = noise_cf(model, phi)
     best, meeting = None, []
     for n in (s for s in FCC_SIZES if nmin <= s <= top):
         bias = finite_n_bias(model, phi, e_n, n)
         b = _budget(tol, bias)
-        c = max(EDMD_CMIN, (a / b) ** 2 / n) if b > 0 else EDMD_CMIN * 100
+        c = max(EDMD_CMIN, edmd_length(a, b, n, c_f)) if b > 0 else EDMD_CMIN * 100
         c = float(math.ceil(c / 100.0) * 100.0)
-        opt = Option("edmd", {"n_particles": n, "equilibrate": EDMD_EQ, "produce": c},
-                     kap * n * (EDMD_EQ + c), a / math.sqrt(n * c), bias, "")
+        opt = Option("edmd", {"n_particles": n, "equilibrate": eq, "produce": c},
+                     kap * n * (eq + c), edmd_sigma(a, n, c, c_f), bias, "")
         if opt.error <= tol:
             meeting.append(opt)
         if best is None or (opt.error <= tol) > (best.error <= tol) or (
