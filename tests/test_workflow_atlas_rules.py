@@ -208,3 +208,29 @@ def test_a_dense_scene_past_the_heat_mode_size_on_its_line_keeps_its_extrapolati
     t = atlas.reference(sc, d, _Store(docs))["T"]
     assert t["reference_kind"] == atlas.KIND_LINE and t["value"] == pytest.approx(0.30)
     assert "finite_box_why" not in t
+
+
+def test_the_check_run_after_a_failed_run_starts_where_that_run_ended():
+    """A pilot (1000 + 1000 collisions per particle) that failed shear_rate_fit is followed by
+    a check run as long, equilibrated for 2000: a start-up transient is gone by then, so its
+    pass keeps the size and its failure (a state of the box) drops it; a check run already in
+    the store (equilibrated as the pilot) keeps its key."""
+    sc, d = atlas.AtlasScene(0.58, 0.8), atlas.FULL
+    n0 = atlas.reference_sizes(sc, d)[0]
+    pilot = _doc(sc, n0, d.pilot_produce, atlas._seed(sc, n0, 0), 0.536, 0.009,
+                 ("profile_linearity",))
+    chain, nxt, done = atlas.reference_chain(sc, n0, d, _Store([pilot]))
+    assert not done and nxt is chain[1]
+    assert nxt["equilibrate"] == d.ref_equilibrate + d.pilot_produce
+    assert nxt["produce"] == d.pilot_produce and nxt["seed"] == atlas._seed(sc, n0, 1)
+    old = _doc(sc, n0, d.pilot_produce, atlas._seed(sc, n0, 1), 0.518, 0.01)
+    assert atlas.reference_chain(sc, n0, d, _Store([pilot, old]))[0][1] == old["scene"]
+
+    def checked(passed):
+        x = _doc(sc, n0, d.pilot_produce, 0, 0.509, 0.01, () if passed else ("profile_linearity",))
+        x["scene"] = dict(nxt)
+        return x
+    used, dropped = atlas.size_plan(sc, d, _Store([pilot, checked(True)]))
+    assert n0 in used
+    used, dropped = atlas.size_plan(sc, d, _Store([pilot, checked(False)]))
+    assert n0 in dropped and "profile_linearity failed in 2 runs" in dropped[n0]

@@ -521,7 +521,7 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
             pending = bool(flow_failures(doc))   # one failure: the next run decides
             if not pending and (rnd > d.rounds or rel_se(doc) <= per):
                 return chain, None, True
-            if pending:   # the check run: as long as the failed one (its state had that time)
+            if pending:   # the check run: as long as the failed one (check_run_scene)
                 nxt = float(doc["scene"]["produce"])
             else:
                 nxt = needed_produce(doc, per, d.safety, d.max_produce)
@@ -532,6 +532,8 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
                             d.pilot_produce, d.max_produce)
         prod = nxt
         s = edmd_scene(sc, n, d.ref_equilibrate, prod, _seed(sc, n, rnd), d.n_blocks)
+        if doc is not None and pending and led.get(s) is None and not _has_checkpoint(led, s):
+            s = check_run_scene(sc, n, doc, rnd, d)
         if (d.allocate and rnd >= 2 and doc is not None and not pending
                 and led.get(s) is None and not _has_checkpoint(led, s)):
             return chain, None, True   # later production: topup_plan allocates it
@@ -543,6 +545,20 @@ def reference_chain(sc: AtlasScene, n: int, d: Design, led: Ledger
             return chain, None, True   # a failed reference run: not retried
         docs.append(doc)
     return chain, None, True
+
+
+def check_run_scene(sc: AtlasScene, n: int, failed: dict, rnd: int, d: Design) -> dict:
+    """The check run after ``failed`` (a run of size ``n`` that failed a check of
+    :data:`CONFIRM_CHECKS`): as long as the failed run, with a seed of its own, and equilibrated
+    for as long as the failed run lasted in all (its equilibration and production), so that it
+    starts where the failed one ended.  A start-up transient that outlasted the failed run's
+    equilibration (the φ ≥ 0.55 pilots: sheared out of their FCC start, 1000 + 1000 collisions
+    per particle are still partly ordered or banded in 5 of 33 runs at φ 0.6) has then had
+    twice its time and is gone; a state of the box (bands, a bent profile) shows again.  (The
+    check runs already in the store, equilibrated as the failed run was, keep their keys.)"""
+    eq = float(failed["scene"]["equilibrate"]) + float(failed["scene"]["produce"])
+    return edmd_scene(sc, n, eq, float(failed["scene"]["produce"]), _seed(sc, n, rnd),
+                      d.n_blocks)
 
 
 def _has_checkpoint(led: Any, scene: dict) -> bool:
