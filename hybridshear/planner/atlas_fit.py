@@ -7,7 +7,10 @@ held-out scenes:
 
 * EDMD: the largest N of its runs (``n_max``: the planner recommends no larger box, the finite-N
   law being measured up to it); cost per particle collision κ(φ) (median over smooth runs,
-  equilibration included); noise
+  equilibration included); the noise correction σ_true/σ_block = √(1 + c_f(φ)/c) fitted to the
+  scatter of repeated runs of one box (:func:`fit_noise_correction`: block errors of 20 blocks
+  miss the correlations longer than a block, ×1.5 at c = 500, ×1.05 at c = 10⁴) and the
+  equilibration per φ from the transient checks (:func:`fit_equilibration`); noise
   amplitudes A = σ_rel √(N c) per φ, and per (φ, e_n) in ``stat_A_e_n`` (rms over runs); the
   finite-N bias c0 N^-p (1 − e_n²)/0.19 fitted to the mean over run lengths of the largest
   |relative error| over T, p, −P_xy, ν of the N < 1000 runs against the 1/N-extrapolated reference;

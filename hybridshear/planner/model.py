@@ -19,7 +19,11 @@ tabulated at the data's φ and interpolated linearly, held constant outside):
   ``b = c0 N^-p (1−e_n²)/0.19``, c0 and p fitted to the largest error over observables of the
   N = 108, 256, 500 runs at φ ≤ 0.3 (λ/L does not collapse φ = 0.05 and 0.1; the e_n factor,
   inelasticity driving the shear instability, rests on one cross-check point: φ = 0.05, e_n = 0.8,
-  N = 500 is 1.7 % off N = 2048).  Cost ``κ(φ) N (c_eq + c)`` CPU s.  N is the smallest FCC
+  N = 500 is 1.7 % off N = 2048).  Cost ``κ(φ) N (c_eq + c)`` CPU s.  An atlas-fitted model
+  (:mod:`hybridshear.planner.atlas_fit`) adds what block errors miss, ``σ = A/√(N c) ×
+  √(1 + c_f(φ)/c)`` (:func:`edmd_sigma`, calibrated on repeated runs of one box), and an
+  equilibration ``c_eq(φ)`` from the transient checks' verdicts (:func:`edmd_equilibrate`;
+  otherwise 200).  N is the smallest FCC
   size 4k³ that stays disordered (Q6 < 0.1, Kumaran 2009 figs 3–4): N ≥ 500 at φ > 0.49, N ≥ 1372 at
   φ > 0.49 and e_n > 0.95.
 * **DSMC** (Enskog, smooth spheres only): ``σ = A(φ)/√(N c)`` from its block errors, cost
