@@ -49,6 +49,8 @@ def scene_summary(sc: atlas.AtlasScene, rows: list[dict], ref: dict,
                    f"{r['L_over_Lc']:.2f}, its own error, no extrapolation)"
                    + ("" if r.get("homogeneity_verified") else
                       "; its homogeneity not yet judged (a probe with mode samples is planned)"))
+    if not finite and ref and (ref.get("T") or {}).get("finite_box_why"):
+        why.append(ref["T"]["finite_box_why"])   # the box's evidence, no critical size below
     if full and err > target * (1 + 1e-9):
         why.append(f"±{100 * err:.2g} %, above the {100 * target:g} % target")
     dropped = next((r.get("dropped_sizes") for r in ref.values() if r.get("dropped_sizes")), "")
