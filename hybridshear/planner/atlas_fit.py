@@ -125,6 +125,11 @@ TRANSIENT_RATE = 0.1
 _CF_GRID = np.concatenate([[0.0], np.geomspace(10.0, 2.0e4, 200)])
 
 
+def _of(rows, method: str) -> list[dict[str, Any]]:
+    """The rows of one method."""
+    return [r for r in rows if r["method"] == method]
+
+
 def _clean_row(r) -> bool:
     """A usable run that failed no check (or, at most, homogeneity): its error is a noise."""
     return r["status"] in ("ok", "warning") and (r.get("failed_checks") or "") in ("",
@@ -140,9 +145,11 @@ def repeat_rows(rows) -> list[dict[str, Any]]:
     is clean (:func:`_clean_row`)."""
     from scipy.stats import chi2
     box: dict[tuple, list[dict]] = {}
-    for r in rows:
-        if r["method"] != "edmd" or r["observable"] not in PLANNED or not math.isfinite(
-                r["value"]) or not (r["error"] > 0) or r["status"] not in ("ok", "warning"):
+    for r in _of(rows, "edmd"):
+        v, e = _f(r.get("value")), _f(r.get("error"))
+        if r["observable"] not in PLANNED or not math.isfinite(v) \
+                or not e > 0 or r["status"] not in ("ok", "warning") \
+                or not math.isfinite(_f(r.get("produce"))):
             continue
         box.setdefault(_scene(r) + (int(r["n_particles"]), r["observable"]), []).append(r)
     out = []
@@ -230,9 +237,10 @@ def fit_equilibration(rows) -> dict[str, Any] | None:
     EDMD runs.  ``transient_failures`` gives per φ and length the failed and all runs."""
     from hybridshear.planner.model import smallest_disordered_n
     runs: dict[float, dict[float, list[bool]]] = {}
-    for r in rows:
-        if r["method"] != "edmd" or r["observable"] != "T" or r["status"] not in (
-                "ok", "warning") or not math.isfinite(r.get("equilibrate", math.nan)):
+    for r in _of(rows, "edmd"):
+        if r["observable"] != "T" or r["status"] not in (
+                "ok", "warning") or not math.isfinite(_f(r.get("equilibrate"))) \
+                or not math.isfinite(_f(r.get("n_particles"))):
             continue
         if r["n_particles"] < smallest_disordered_n(r["phi"], r["e_n"]):
             continue
