@@ -33,8 +33,11 @@ figures in :mod:`hybridshear.workflow.atlas_figures`).
   extrapolation of the sizes in use (weighted least squares, :func:`extrapolate`) with its
   standard error and χ²; the v∞ + b/N + c/N² fit (:func:`extrapolate2`) where four sizes or more
   need it and pass it; or, where the scene has no infinite-box limit (T rising ever faster with L
-  toward the critical size of uniform shear flow, :func:`finite_box_evidence`), the largest box
-  in use as it is, with L/L_c.
+  toward the critical size of uniform shear flow, :func:`finite_box_evidence`; or, with no such
+  size known, a slow mode growing with L toward the unsheared heat mode's size or a broken box,
+  :func:`no_limit_evidence`), the largest box in use below :data:`BOX_SAFETY` L_c as it is, with
+  L/L_c (topped up to the target by :func:`finite_topup_scene`), or no infinite-box reference
+  where no critical size is computed at all.
 * :func:`point_rows` — every method point against its scene's reference: systematic part
   (value − reference, also in units of the combined standard error) and statistical part (the
   point's own standard error) separated; failures with the checks that failed; against a finite
