@@ -193,12 +193,24 @@ def _x_window(ylo, yhi, r, gh, gt):
     return lo, hi
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _gap(c, lo, w):
+    """Distance from the coordinate c to the slab [lo, lo + w) of a layer of cells (0 inside),
+    less the slack ``CELL_EPS``."""
+    return max(lo - c, c - (lo + w), 0.0) - CELL_EPS
+
+
 @njit(cache=True, error_model="numpy")
 def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
     epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
-    9·max(ncx, 3)).  Under shear each layer of cells is searched over the epoch-x range of
-    its own y separations (:func:`_x_window`); a layer beyond r in y is skipped."""
+    9·max(ncx, 3)).
+
+    The cells are searched column by column (one y layer and one z layer): a column whose
+    nearest point is d_y, d_z away in y and z can hold a listed partner only within
+    r_c = (r² − d_y² − d_z²)^½ in x (r = 1 + 2δ_s), and none at all when r_c² ≤ 0; under shear each
+    column is searched over the epoch-x range of its own y separations (:func:`_x_window`,
+    with r_c for r).  The cells are at least r wide, so three layers in y and in z suffice."""
     ncx, ncy, ncz = ip[NCX], ip[NCY], ip[NCZ]
     if ncx < 3:  # one cell holds everything
         out[0] = 0
@@ -212,6 +224,7 @@ def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     gt = g * t if g > 0.0 else 0.0
     wx = fp[WX]
     wy = fp[WY]
+    wz = fp[WZ]
     k = 0
     for oy in range(-1, 2):
         ny, cross = _wrap(cy + oy, ncy)
@@ -221,26 +234,39 @@ def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
         yhi = min((cy + oy + 1) * wy - c1 + CELL_EPS, r)
         if ylo > yhi:
             continue
+        dy = max(_gap(c1, (cy + oy) * wy, wy), 0.0)
         # across the y boundary the layer is the opposite one, shifted by cross·δ₀ in epoch x
         x0 = x - cross * clk[DELTA0] if (cross != 0 and g > 0.0) else x
         # every listed partner is within ``reach`` in epoch x ...
         k0 = int(math.floor((x0 - reach) / wx))
         k1 = int(math.floor((x0 + reach) / wx))
-        if k1 - k0 + 1 >= ncx:
-            k0 = 0
-            k1 = ncx - 1
-        else:
-            # ... and within the window of the layer's Δy (a part of that range, walked in
-            # the same order)
-            lo, hi = _x_window(ylo, yhi, r, gh, gt)
-            k0 = max(k0, int(math.floor((x0 + lo - CELL_EPS) / wx)))
-            k1 = min(k1, int(math.floor((x0 + hi + CELL_EPS) / wx)))
-        for kk in range(k0, k1 + 1):
-            nx = kk % ncx
-            for oz in range(-1, 2):
-                nz, _ = _wrap(cz + oz, ncz)
-                out[k] = cell_id(nx, ny, nz, ip)
+        full = k1 - k0 + 1 >= ncx
+        # ... and within the window of the layer's Δy (:func:`_x_window`), whose ends move
+        # with the reach as lo = lo₀ − r_c, hi = hi₀ + r_c
+        lo0, hi0 = _x_window(ylo, yhi, 0.0, gh, gt)
+        for oz in range(-1, 2):
+            dz = max(_gap(c2, (cz + oz) * wz, wz), 0.0)
+            rc2 = r * r - dy * dy - dz * dz
+            if rc2 <= 0.0:
+                continue
+            nz, _ = _wrap(cz + oz, ncz)
+            if full:
+                j0 = 0
+                j1 = ncx - 1
+            else:
+                rc = math.sqrt(rc2) if (dy > 0.0 or dz > 0.0) else r
+                j0 = max(k0, int(math.floor((x0 + lo0 - rc - CELL_EPS) / wx)))
+                j1 = min(k1, int(math.floor((x0 + hi0 + rc + CELL_EPS) / wx)))
+            # the ids of the row, its x index wrapped once (no integer division per cell)
+            nx = j0 % ncx
+            row = ny * ncz + nz
+            step = ncy * ncz
+            for _ in range(j1 - j0 + 1):
+                out[k] = nx * step + row
                 k += 1
+                nx += 1
+                if nx == ncx:
+                    nx = 0
     return k
 
 
