@@ -54,11 +54,19 @@ STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "labe
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
-#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s) under shear,
-#: and without (fewer rebuilds pay for the longer lists only there: one-process interleaved runs
-#: at N = 4000 gave 1.06-1.14x elastic and 0.96-1.01x sheared for 0.25 against 0.2)
+#: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s) without shear
+#: (one-process interleaved runs at N = 4000 gave 1.06-1.14x elastic for 0.25 against 0.2)
 SKIN = 0.2
 SKIN_EQUILIBRIUM = 0.25
+#: under shear the shell follows the Enskog mean free path λ_E (:func:`shell_radius`):
+#: δ_s = SHELL_COEF λ_E^SHELL_POWER, clipped to SHELL_RANGE.  A larger shell means fewer exits
+#: (rebuilds) per collision but more partners per prediction and wider cells; the optimum,
+#: measured at N = 500 in one process (alternated, medians; e_n 0.6-0.98, smooth and rough),
+#: moves from about 0.6 at φ 0.1 (λ_E 0.9: a flight leaves a 0.2 shell ~4 times) through 0.3
+#: at φ 0.3 to 0.1-0.15 at φ 0.6 (λ_E 0.02: the cage holds the particle)
+SHELL_COEF = 0.625
+SHELL_POWER = 0.4
+SHELL_RANGE = (0.1, 0.5)
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
 #: the clock is rebased (all times shifted to 0, the centres put in the cells of the new epoch)
@@ -77,16 +85,49 @@ class MemoryRefused(SceneError):
 STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
-def list_geometry(length: float, n: int, sheared: bool = True) -> tuple[float, int]:
+def enskog_mean_free_path(phi: float) -> float:
+    """Enskog mean free path of hard spheres (diameter 1) at packing fraction φ,
+    λ_E = 1 / (√2 π n χ), n = 6φ/π, χ the Carnahan–Starling contact value (1 − φ/2)/(1 − φ)³
+    (Chapman & Cowling, ch. 16)."""
+    chi = (1.0 - 0.5 * phi) / (1.0 - phi) ** 3
+    return 1.0 / (math.sqrt(2.0) * math.pi * (6.0 * phi / math.pi) * chi)
+
+
+def shell_radius(phi: float, sheared: bool = True) -> float:
+    """The default shell radius δ_s at packing fraction φ (before the box's limit,
+    :func:`list_geometry`): ``SHELL_COEF`` λ_E^``SHELL_POWER`` clipped to ``SHELL_RANGE`` under
+    shear, ``SKIN_EQUILIBRIUM`` without."""
+    if not sheared:
+        return SKIN_EQUILIBRIUM
+    lo, hi = SHELL_RANGE
+    return min(hi, max(lo, SHELL_COEF * enskog_mean_free_path(phi) ** SHELL_POWER))
+
+
+def max_shell(length: float) -> float:
+    """The largest shell radius a box of edge ``length`` allows: a listed pair must stay closer
+    than half a box, (1 + 4δ_s)(1 + LIST_STRAIN) < L/2 (with a margin of 10 %)."""
+    return 0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0
+
+
+def list_geometry(length: float, n: int, sheared: bool = True,
+                  shell: float | None = None) -> tuple[float, int]:
     """Shell radius and centre cells per side of a box of edge ``length`` with ``n`` particles.
 
     Separations are taken to the nearest image, so a listed pair must stay closer than half a
-    box, (1 + 4δ_s)(1 + LIST_STRAIN) < L/2; the cells are at least 1 + 2δ_s wide, three or more
-    per side (else one cell holds every particle), at most ``MAX_CELLS_PER_PARTICLE`` per particle.
-    The shell radius is ``SKIN`` for a ``sheared`` box, ``SKIN_EQUILIBRIUM`` otherwise.
+    box (:func:`max_shell`); the cells are at least 1 + 2δ_s wide, three or more per side (else
+    one cell holds every particle), at most ``MAX_CELLS_PER_PARTICLE`` per particle.  The shell
+    radius is ``shell`` if given (it must lie in (0, max_shell]), else :func:`shell_radius` of
+    the box's φ, limited to :func:`max_shell`.
     """
-    skin = min(SKIN if sheared else SKIN_EQUILIBRIUM,
-               0.9 * (0.5 * length / (1.0 + LIST_STRAIN) - 1.0) / 4.0)
+    top = max_shell(length)
+    if shell is not None:
+        if not (math.isfinite(shell) and 0.0 < shell <= top):
+            raise SceneError(f"shell_radius={shell!r} is invalid: allowed 0 < shell_radius <= "
+                             f"{top:.6g} (this box)")
+        skin = float(shell)
+    else:
+        phi = n * math.pi / 6.0 / length ** 3
+        skin = min(shell_radius(phi, sheared), top)
     ncell = int(math.floor(length / (1.0 + 2.0 * skin + 1e-6)))
     ncell = min(ncell, max(3, int((MAX_CELLS_PER_PARTICLE * n) ** (1.0 / 3.0))))
     return skin, (ncell if ncell >= 3 else 1)
@@ -235,6 +276,33 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
         arrays[k] = fresh[k].copy()
 
 
+def _checkpoint_shell(state: dict, box: np.ndarray, path) -> float:
+    """The shell radius whose fresh state has the cells of a checkpoint's state (its cells per
+    side ``ip[NCX:NCZ]`` and shell ``fp[SKIN]``): the state's own shell, or, when a full list
+    shrank it since the start, the largest shell of the same cells (the checkpoint's arrays
+    are then checked against that state's shapes).  Checkpoints of earlier versions thus
+    resume with the shell and cells they were written with."""
+    try:
+        skin = float(state["fp"][L.SKIN])
+        nc = int(state["ip"][L.NCX])
+        length = float(box[0])
+    except (IndexError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {path}: fp/ip/box unreadable ({exc})") from None
+    top = max_shell(length)
+    n = state["hot"].shape[0]
+    if not (math.isfinite(skin) and 0.0 < skin <= top):
+        raise CheckpointError(f"checkpoint {path}: shell radius {skin!r} is invalid for its "
+                              f"box: allowed 0 < radius <= {top:.6g}")
+    if list_geometry(length, n, shell=skin)[1] == nc:
+        return skin
+    # the shell shrank after the start: a larger shell of the checkpoint's cells
+    for cand in (top, (length / max(nc, 1) - 1.0 - 2e-6) / 2.0):
+        if 0.0 < cand <= top and list_geometry(length, n, shell=cand)[1] == nc:
+            return cand
+    raise CheckpointError(f"checkpoint {path}: {nc} cells per side do not fit its box "
+                          f"(edge {length!r}) and shell radius {skin!r}")
+
+
 class Simulation:
     """Event-driven MD of inelastic hard spheres under Lees–Edwards shear.
 
@@ -274,7 +342,7 @@ class Simulation:
 
     def __init__(self, scene: Scene, *, positions: np.ndarray | None = None,
                  velocities: np.ndarray | None = None, omega: np.ndarray | None = None,
-                 le_offset: float = 0.0) -> None:
+                 le_offset: float = 0.0, shell_radius: float | None = None) -> None:
         self.scene = scene
         self.plan = RunPlan.of(scene)
         n = scene.n_particles
@@ -298,9 +366,13 @@ class Simulation:
         fp[L.EN] = scene.e_n
         fp[L.ET] = scene.e_t
         fp[L.INERTIA] = scene.inertia
-        skin, ngrid = list_geometry(length, n, scene.shear_rate > 0)
+        skin, ngrid = list_geometry(length, n, scene.shear_rate > 0, shell_radius)
         fp[L.WX:L.WZ + 1] = self.box / ngrid
         fp[L.SKIN] = skin
+        #: the shell radius the run started with and where it came from (it may shrink when a
+        #: list is full; checkpoints keep the current one in ``fp``)
+        self.shell = {"start": skin, "source": "given" if shell_radius is not None
+                      else ("mean free path" if scene.shear_rate > 0 else "fixed")}
         # tc_time is in 1/γ̇ and v0 in γ̇d (Scene): the kernels work in absolute time
         unit = scene.shear_rate if scene.shear_rate > 0 else 1.0
         fp[L.TC] = scene.tc_time / unit
@@ -813,6 +885,8 @@ class Simulation:
             "global_list_rebuilds": int(c[L.C_GLOBAL]),
             "longest_list": int(c[L.C_NNMAX]),
             "shell_radius": float(self.s["fp"][L.SKIN]),
+            "shell_radius_start": self.shell["start"],
+            "shell_radius_source": self.shell["source"],
             "rebases": int(c[L.C_REBASE]),
             "list_cells_per_side": int(self.s["ip"][L.NCX]),
             "box": self.box.tolist(),
@@ -904,7 +978,7 @@ class Simulation:
         header = {"scene": self.scene.to_dict(), "block_start": self.block_start,
                   "frames_written": self.frames_written, "wall": self.wall, "cpu": self.cpu,
                   "started": self.started, "box": self.box.tolist(),
-                  "mode_series": self.mode_series,
+                  "mode_series": self.mode_series, "shell": self.shell,
                   "plan": {"equilibrate": self.plan.equilibrate, "blocks": self.plan.blocks},
                   "outputs": {k: (str(v) if isinstance(v, Path) else v)
                               for k, v in self.outputs.items()}}
@@ -973,7 +1047,7 @@ class Simulation:
         L.hot_views(self.s)
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
-        ref = cls(saved)
+        ref = cls(saved, shell_radius=_checkpoint_shell(self.s, self.box, path))
         if not np.array_equal(self.box, ref.box):
             raise CheckpointError(f"checkpoint {path}: box {self.box.tolist()} does not match the "
                                   f"scene (edge {float(ref.box[0])!r})")
@@ -999,6 +1073,10 @@ class Simulation:
             self.started = float(header["started"])
             ms = header.get("mode_series")   # (absent from checkpoints of earlier versions)
             self.mode_series = dict(ms) if isinstance(ms, dict) else {}
+            sh = header.get("shell")   # (absent before the shell followed the mean free path)
+            self.shell = ({"start": float(sh["start"]), "source": str(sh["source"])}
+                          if isinstance(sh, dict) else
+                          {"start": None, "source": "checkpoint of an earlier version"})
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"checkpoint {path}: incomplete ({type(exc).__name__}: {exc})"
                                   ) from None
