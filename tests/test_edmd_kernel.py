@@ -366,21 +366,22 @@ def test_chunked_list_test_agrees_with_listed(gamma):
         assert 0 < sum(want) < m
 
 
+@pytest.mark.parametrize("skin, ncell", [(0.2, 6), (0.4, 5)])
 @pytest.mark.parametrize("gamma", [1.0, 0.0])
-def test_candidate_cells_hold_every_listed_partner(gamma):
-    # the cells searched by a rebuild (under shear one x window per layer of cells, from that
-    # layer's y separations) hold every centre that belongs in the lists, at any time of the
+def test_candidate_cells_hold_every_listed_partner(gamma, skin, ncell):
+    # the cells searched by a rebuild (under shear one x window per column of cells, from its
+    # y separations and reach) hold every centre that belongs in the lists, at any time of the
     # epoch, through the Lees–Edwards boundary too: brute force over centres near the range,
     # the list criterion written here from its definition (the centres, drifting apart at
     # γ̇Δy in x, come within 1 + 2δ_s of each other at some time of the next H)
     from hybridshear.edmd import neighbours as NB
-    length, ncell = 9.6, 6
+    length = 9.6
     fp = np.zeros(L.N_FP)
     fp[[L.LX, L.LY, L.LZ]] = length
     fp[[L.WX, L.WY, L.WZ]] = length / ncell
     fp[L.GAMMA] = gamma
     fp[L.HORIZON] = 0.5 / gamma if gamma > 0 else np.inf
-    fp[L.SKIN] = 0.2
+    fp[L.SKIN] = skin
     ip = np.zeros(L.N_IP, dtype=np.int64)
     ip[[L.NCX, L.NCY, L.NCZ]] = ncell
     clk = np.zeros(L.N_CLK)

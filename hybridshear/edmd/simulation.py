@@ -56,17 +56,18 @@ STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "labe
 LIST_ROOM = 24
 #: shell radius δ_s of the neighbour lists (lists of the centres within 1 + 2δ_s) without shear
 #: (one-process interleaved runs at N = 4000 gave 1.06-1.14x elastic for 0.25 against 0.2)
-SKIN = 0.2
 SKIN_EQUILIBRIUM = 0.25
-#: under shear the shell follows the Enskog mean free path λ_E (:func:`shell_radius`):
-#: δ_s = SHELL_COEF λ_E^SHELL_POWER, clipped to SHELL_RANGE.  A larger shell means fewer exits
-#: (rebuilds) per collision but more partners per prediction and wider cells; the optimum,
-#: measured at N = 500 in one process (alternated, medians; e_n 0.6-0.98, smooth and rough),
-#: moves from about 0.6 at φ 0.1 (λ_E 0.9: a flight leaves a 0.2 shell ~4 times) through 0.3
-#: at φ 0.3 to 0.1-0.15 at φ 0.6 (λ_E 0.02: the cage holds the particle)
-SHELL_COEF = 0.625
-SHELL_POWER = 0.4
-SHELL_RANGE = (0.1, 0.5)
+#: under shear the shell radius depends on φ (:func:`shell_radius`): (φ, δ_s) points, interpolated
+#: linearly, held constant beyond the ends.  A larger shell means fewer exits (rebuilds) per
+#: collision but more partners per prediction and wider cells.  The points are the optima
+#: measured in one process (alternated stretches, medians; N = 500 at e_n 0.6-0.98 smooth and
+#: rough, N = 4000 at φ 0.5 and 0.6): a dilute flight (Enskog mean free path 0.9 at φ 0.1)
+#: leaves a 0.2 shell ~4 times, which a shell of 0.5 cuts to ~1.3 (0.6x the cost per
+#: collision at φ 0.1, 0.7x at 0.2, 0.87x at 0.3); from φ 0.4 to 0.55 the optimum is flat
+#: around 0.2-0.25 (within ±4 %); above, the cage holds the particle and 0.1-0.15 is best
+#: (0.87-0.96x at φ 0.6)
+SHELL_TABLE = ((0.1, 0.5), (0.2, 0.4), (0.3, 0.3), (0.4, 0.25), (0.5, 0.2), (0.55, 0.17),
+               (0.6, 0.12))
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
 #: the clock is rebased (all times shifted to 0, the centres put in the cells of the new epoch)
@@ -85,22 +86,14 @@ class MemoryRefused(SceneError):
 STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
 
 
-def enskog_mean_free_path(phi: float) -> float:
-    """Enskog mean free path of hard spheres (diameter 1) at packing fraction φ,
-    λ_E = 1 / (√2 π n χ), n = 6φ/π, χ the Carnahan–Starling contact value (1 − φ/2)/(1 − φ)³
-    (Chapman & Cowling, ch. 16)."""
-    chi = (1.0 - 0.5 * phi) / (1.0 - phi) ** 3
-    return 1.0 / (math.sqrt(2.0) * math.pi * (6.0 * phi / math.pi) * chi)
-
-
 def shell_radius(phi: float, sheared: bool = True) -> float:
     """The default shell radius δ_s at packing fraction φ (before the box's limit,
-    :func:`list_geometry`): ``SHELL_COEF`` λ_E^``SHELL_POWER`` clipped to ``SHELL_RANGE`` under
-    shear, ``SKIN_EQUILIBRIUM`` without."""
+    :func:`list_geometry`): ``SHELL_TABLE`` interpolated under shear, ``SKIN_EQUILIBRIUM``
+    without."""
     if not sheared:
         return SKIN_EQUILIBRIUM
-    lo, hi = SHELL_RANGE
-    return min(hi, max(lo, SHELL_COEF * enskog_mean_free_path(phi) ** SHELL_POWER))
+    x, y = zip(*SHELL_TABLE)
+    return float(np.interp(phi, x, y))
 
 
 def max_shell(length: float) -> float:
@@ -372,7 +365,7 @@ class Simulation:
         #: the shell radius the run started with and where it came from (it may shrink when a
         #: list is full; checkpoints keep the current one in ``fp``)
         self.shell = {"start": skin, "source": "given" if shell_radius is not None
-                      else ("mean free path" if scene.shear_rate > 0 else "fixed")}
+                      else ("phi table" if scene.shear_rate > 0 else "fixed")}
         # tc_time is in 1/γ̇ and v0 in γ̇d (Scene): the kernels work in absolute time
         unit = scene.shear_rate if scene.shear_rate > 0 else 1.0
         fp[L.TC] = scene.tc_time / unit
