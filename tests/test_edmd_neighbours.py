@@ -27,7 +27,7 @@ def test_shell_follows_phi_and_a_given_value_wins():
     assert 0.1 <= hi.diagnostics["shell_radius"] <= 0.15
     assert lo.diagnostics["shell_radius_source"] == "phi table"
     for phi in (0.4, 0.45, 0.5, 0.55):
-        assert 0.17 <= S.shell_radius(phi) <= 0.25
+        assert 0.2 <= S.shell_radius(phi) <= 0.25
     eq = Simulation(Scene(phi=0.3, e_n=1.0, shear_rate=0.0, n_particles=500))
     assert eq.diagnostics["shell_radius"] == S.SKIN_EQUILIBRIUM
     given = Simulation(Scene(phi=0.1, e_n=0.9, n_particles=500), shell_radius=0.2)

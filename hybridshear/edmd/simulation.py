@@ -61,12 +61,12 @@ SKIN_EQUILIBRIUM = 0.25
 #: linearly, held constant beyond the ends.  A larger shell means fewer exits (rebuilds) per
 #: collision but more partners per prediction and wider cells.  The points are the optima
 #: measured in one process (alternated stretches, medians; N = 500 at e_n 0.6-0.98 smooth and
-#: rough, N = 4000 at φ 0.5 and 0.6): a dilute flight (Enskog mean free path 0.9 at φ 0.1)
+#: rough, N = 4000 at φ 0.45-0.6): a dilute flight (Enskog mean free path 0.9 at φ 0.1)
 #: leaves a 0.2 shell ~4 times, which a shell of 0.5 cuts to ~1.3 (0.6x the cost per
 #: collision at φ 0.1, 0.7x at 0.2, 0.87x at 0.3); from φ 0.4 to 0.55 the optimum is flat
-#: around 0.2-0.25 (within ±4 %); above, the cage holds the particle and 0.1-0.15 is best
-#: (0.87-0.96x at φ 0.6)
-SHELL_TABLE = ((0.1, 0.5), (0.2, 0.4), (0.3, 0.3), (0.4, 0.25), (0.5, 0.2), (0.55, 0.17),
+#: around 0.2-0.25 (within ±4 %; at N = 4000, 0.165-0.17 cost 1.03-1.07x at φ 0.5-0.55);
+#: above, the cage holds the particle and 0.1-0.15 is best (0.87-0.96x at φ 0.6)
+SHELL_TABLE = ((0.1, 0.5), (0.2, 0.4), (0.3, 0.3), (0.4, 0.25), (0.5, 0.2), (0.55, 0.2),
                (0.6, 0.12))
 #: lifetime of a list under shear, in strain γ̇H: its pairs drift apart by γ̇ΔyH in x meanwhile
 LIST_STRAIN = 0.5
