@@ -128,20 +128,22 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
 @njit(cache=True, error_model="numpy", inline="always")
 def predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     """Schedule particle i's earliest event from time t and return its time, the particle's
-    new heap key (:func:`_predict`, compiled once for a sheared and once for a still box, so
-    that each runs only its own image code)."""
+    new heap key (:func:`_predict`, specialised once for a sheared and once for a still box, so
+    that each runs only its own image code).  Both are inlined into their callers: as a
+    function of their own (compiled with reference counting) a call counted references to its
+    13 array arguments, about a quarter of a prediction's time at N = 4000."""
     if fp[GAMMA] > 0.0:
         return _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                                 buf)
     return _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, True)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, False)
 
