@@ -377,6 +377,12 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
 @njit(cache=True, error_model="numpy")
 def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     """Bring particle i's delayed state to time t, closing its flight in every accumulator."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
+    """:func:`advance`, inlined (into the collision)."""
     dt = t - tp[i]
     if dt <= 0.0:
         return
@@ -451,11 +457,14 @@ def _bond_order(kx, ky, kz, acc):
 
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof, cnt, diag,
              fp, ip, clk):
-    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
-    advance(j, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    """Collide i and j at time t (both brought to t first), count it and accumulate it
+    (inlined into the event loop, with both advances: as calls they passed some 20 arrays
+    each)."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    _advance(j, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     # the nearest image of j at contact (Lees–Edwards offset of the contact time)
     rx, ry, rz, svx, _ = NB.separation(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
                                        pos[j, 2] - pos[i, 2], 0.0,
