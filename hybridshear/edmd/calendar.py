@@ -47,7 +47,7 @@ def heap_build(heap, hkey, hpos, key):
     heap_build_order(heap, hkey, hpos, key, np.arange(heap.shape[0]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sift_up(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the root to its place."""
     while s > 0:
@@ -65,7 +65,7 @@ def _sift_up(heap, hkey, hpos, s, i, k):
     hpos[i] = s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sift_down(heap, hkey, hpos, s, i, k):
     """Move particle i with key k from slot s towards the leaves to its place (of equal
     children the first is taken).
@@ -105,9 +105,10 @@ def _sift_down(heap, hkey, hpos, s, i, k):
     hpos[i] = s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def heap_update(heap, hkey, hpos, i, k):
-    """Give particle i the key k and restore heap order."""
+    """Give particle i the key k and restore heap order (inlined, with both sifts, into its
+    callers: the event loop calls it about 2.5 times a collision)."""
     s = hpos[i]
     if s > 0 and hkey[(s - 1) // ARITY] > k:
         _sift_up(heap, hkey, hpos, s, i, k)
