@@ -15,6 +15,8 @@ TOOL = Path(__file__).resolve().parents[1] / "tools" / "edmd_ab.py"
 @pytest.mark.parametrize("args, words", [
     (["--base", "MISSING", "sheared", "256", "2", "100"], "--base"),
     (["--base", "BASE", "sheared", "256", "0", "100"], "rounds=0"),
+    (["--null", "sheared", "256", "2", "0"], "chunk=0"),
+    (["--null", "sheared"], "required"),
 ])
 def test_bad_arguments_are_one_line(args, words, tmp_path):
     (tmp_path / "hybridshear_base").mkdir()
