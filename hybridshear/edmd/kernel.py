@@ -19,7 +19,10 @@ changes linearly, c_y and c_z are constant.
 
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
-(:func:`_event_loop`) runs without Numba's reference counting.  A prediction computes the roots
+(:func:`_event_loop`) runs without Numba's reference counting, with the per-event helpers
+(prediction, collision with its two advances, heap update) inlined into it: as calls of their
+own they passed 13–20 arrays each (several scalars an array) and hid the loop's invariant loads
+from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000).  A prediction computes the roots
 of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
 ``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) at the
 end of every event the rows of the events ahead (:func:`_prefetch_ahead`: the next event's
@@ -129,9 +132,8 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
 def predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     """Schedule particle i's earliest event from time t and return its time, the particle's
     new heap key (:func:`_predict`, specialised once for a sheared and once for a still box, so
-    that each runs only its own image code).  Both are inlined into their callers: as a
-    function of their own (compiled with reference counting) a call counted references to its
-    13 array arguments, about a quarter of a prediction's time at N = 4000."""
+    that each runs only its own image code).  Both are inlined into their callers (as calls
+    they cost about a quarter of a prediction's time at N = 4000)."""
     if fp[GAMMA] > 0.0:
         return _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                                 buf)
