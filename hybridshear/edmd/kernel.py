@@ -19,7 +19,10 @@ changes linearly, c_y and c_z are constant.
 
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
-(:func:`_event_loop`) runs without Numba's reference counting.  A prediction computes the roots
+(:func:`_event_loop`) runs without Numba's reference counting, with the per-event helpers
+(prediction, collision with its two advances, heap update) inlined into it: as calls of their
+own they passed 13–20 arrays each (several scalars an array) and hid the loop's invariant loads
+from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000).  A prediction computes the roots
 of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
 ``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) at the
 end of every event the rows of the events ahead (:func:`_prefetch_ahead`: the next event's
@@ -128,20 +131,21 @@ def _separations_sheared(i, m, t, xi, yi, zi, vxi, vyi, vzi, delta, hot, nbr, fp
 @njit(cache=True, error_model="numpy", inline="always")
 def predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     """Schedule particle i's earliest event from time t and return its time, the particle's
-    new heap key (:func:`_predict`, compiled once for a sheared and once for a still box, so
-    that each runs only its own image code)."""
+    new heap key (:func:`_predict`, specialised once for a sheared and once for a still box, so
+    that each runs only its own image code).  Both are inlined into their callers (as calls
+    they cost about a quarter of a prediction's time at N = 4000)."""
     if fp[GAMMA] > 0.0:
         return _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                                 buf)
     return _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict_sheared(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, True)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict_still(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf):
     return _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf, False)
 
@@ -375,6 +379,12 @@ def _account(i, t1, t2, pos, vel, omg, tp, acc, prof, fp, ip):
 @njit(cache=True, error_model="numpy")
 def advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
     """Bring particle i's delayed state to time t, closing its flight in every accumulator."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip):
+    """:func:`advance`, inlined (into the collision)."""
     dt = t - tp[i]
     if dt <= 0.0:
         return
@@ -449,11 +459,14 @@ def _bond_order(kx, ky, kz, acc):
 
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof, cnt, diag,
              fp, ip, clk):
-    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
-    advance(j, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    """Collide i and j at time t (both brought to t first), count it and accumulate it
+    (inlined into the event loop, with both advances: as calls they passed some 20 arrays
+    each)."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    _advance(j, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     # the nearest image of j at contact (Lees–Edwards offset of the contact time)
     rx, ry, rz, svx, _ = NB.separation(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1],
                                        pos[j, 2] - pos[i, 2], 0.0,
