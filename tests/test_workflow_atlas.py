@@ -60,8 +60,8 @@ def test_sizes_off_the_one_over_n_line_fail_the_fit_probability():
 def test_a_uniform_flow_failure_is_confirmed_by_a_second_run_before_the_size_stops():
     """One failed shear_rate_fit (a single ~3.9 σ test) asks for another round at least as long,
     even of a precise run (φ = 0.5 e_n = 0.9 and φ = 0.55 stopped at one such failure with
-    references above the target and nothing planned); a second failure of the size, or one
-    failed homogeneity check, stops the chain."""
+    references above the target and nothing planned); a second failure of the size (unless a
+    longer run of it passed), or one failed homogeneity check, stops the chain."""
     ok = {"checks": [{"name": "shear_rate_fit", "passed": True},
                      {"name": "decorrelation_T", "passed": False}]}
     banded = {"checks": [{"name": "shear_rate_fit", "passed": False, "why": "off"}]}
@@ -71,6 +71,15 @@ def test_a_uniform_flow_failure_is_confirmed_by_a_second_run_before_the_size_sto
     assert "2 runs" in atlas.not_uniform([banded, ok, banded])
     assert atlas.not_uniform([layered]).startswith("not homogeneous")
     sc = atlas.AtlasScene(0.3, 0.8)
+    # a longer run that passed outweighs two short failures; one as short or shorter does not
+    def run(produce, passed):
+        return {"status": "ok", "scene": {"produce": produce},
+                "checks": [{"name": "shear_rate_fit", "passed": passed, "why": "off"}]}
+    assert atlas.not_uniform([run(1700, False), run(1700, False), run(4700, True)]) is None
+    assert "2 runs" in atlas.not_uniform([run(1700, False), run(4700, False), run(4700, True)])
+    assert "2 runs" in atlas.not_uniform([run(1700, False), run(1700, False), run(1000, True)])
+    failed_long = dict(run(9000, True), status="failed")   # a failed run's checks say nothing
+    assert "2 runs" in atlas.not_uniform([run(1700, False), run(1700, False), failed_long])
     n0 = atlas.reference_sizes(sc, TINY)[0]
 
     class Led:  # the pilot and (optionally) a first round at n0

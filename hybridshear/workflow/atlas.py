@@ -449,7 +449,8 @@ UNIFORM_FLOW_CHECKS = ("shear_rate_fit", "profile_linearity", "homogeneity")
 #: failed at φ = 0.5 and 0.2), so one failure among a hundred reference runs is expected by chance;
 #: a state of the box (bands, a bent profile) shows again in an independent run
 CONFIRM_CHECKS = ("shear_rate_fit", "profile_linearity")
-#: runs of one size failing a check of :data:`CONFIRM_CHECKS` that drop the size
+#: runs of one size failing a check of :data:`CONFIRM_CHECKS` that drop the size (unless a longer
+#: run of the size passed them: :func:`not_uniform`)
 CONFIRMATIONS = 2
 
 
@@ -468,13 +469,25 @@ def flow_failures(doc: dict | None) -> list[str]:
 def not_uniform(docs: Iterable[dict | None]) -> str | None:
     """Why the runs ``docs`` of one size say that box is not a uniform shear flow, or None: a run
     failed the ``homogeneity`` check (:func:`inhomogeneous`), or :data:`CONFIRMATIONS` runs
-    failed a check of :data:`CONFIRM_CHECKS`."""
+    failed a check of :data:`CONFIRM_CHECKS` and no run of the size that passed those checks is
+    longer than every failed one.
+
+    A band or a bent profile is a state of the box, which a longer run measures more precisely,
+    so it fails the longer run too.  A slope whose block error misses the slow drift of the box's
+    lowest shear modes fails at random, in either direction, in short runs and passes in a long
+    one (φ 0.3, e_n 0.7, N 4000: du_x/dy −5.6 σ and +7.1 σ in runs of 1700, +1.6 σ in one of 4700;
+    φ 0.55, e_n 0.7, N 4000: +4.2 σ and +6.1 σ at 3400, −0.5 σ at 22 000): the longest runs
+    decide."""
     docs = [x for x in docs if x is not None]
     for x in docs:
         why = inhomogeneous(x)
         if why:
             return "not homogeneous (" + why.split("; largest")[0] + ")"
     bad = [(x, flow_failures(x)) for x in docs if flow_failures(x)]
+    longest_bad = max((_produce(x) for x, _ in bad), default=0.0)
+    if bad and any(usable(x) and not flow_failures(x) and _produce(x) > longest_bad
+                   for x in docs):
+        return None
     if len(bad) >= CONFIRMATIONS:
         names = sorted({n for _, f in bad for n in f})
         first = next(c for c in bad[-1][0]["checks"] if c["name"] in names
@@ -482,6 +495,10 @@ def not_uniform(docs: Iterable[dict | None]) -> str | None:
         return (f"not a uniform shear flow ({' and '.join(names)} failed in {len(bad)} runs; "
                 f"last: {str(first.get('why') or '')[:120]})")
     return None
+
+
+def _produce(doc: dict) -> float:
+    return float((doc.get("scene") or {}).get("produce") or 0.0)
 
 
 @_memoized
@@ -768,8 +785,8 @@ def size_plan(sc: AtlasScene, d: Design, led: Ledger) -> tuple[tuple[int, ...], 
 
     Starts from :func:`reference_sizes`; a size whose runs (chain and probe) say that box is not
     a uniform shear flow (:func:`not_uniform`: a failed ``homogeneity`` check, or a failure of
-    :data:`CONFIRM_CHECKS` confirmed by a second run — the state of that box, whatever the run
-    length) is dropped from the extrapolation, and while fewer than ``d.n_sizes`` remain, the
+    :data:`CONFIRM_CHECKS` confirmed by a second run and not contradicted by a longer run that
+    passed — the state of that box) is dropped from the extrapolation, and while fewer than ``d.n_sizes`` remain, the
     next smaller FCC size below the dropped one that is not yet used (at least the smallest
     disordered N) is planned instead — or, where there is none (the smallest disordered N was
     dropped), the unused FCC size inside the window of :func:`reference_sizes` nearest to the
