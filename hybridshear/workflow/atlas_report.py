@@ -247,7 +247,8 @@ def write_report(d: atlas.Design, store: Store, out: Path, lammps: bool = True) 
              "the size if it fails.  One failed `shear_rate_fit` or `profile_linearity` of a "
              "reference run is followed by a check run of the same length; a second failure "
              "of that size drops it (a single ~3.9 σ test fails by chance in about one run of a "
-             "hundred).",
+             "hundred), unless a longer run of the size passed (a band or a bent profile is a "
+             "state of the box, which a longer run shows more clearly, not less).",
              "- `plan_model.json`, `planner_check.csv`: the planner refitted without the "
              "held-out scenes, and its answers on them run and compared with the references.",
              "", "Resume: `nice -n 10 python workflows/atlas.py` (the store is "
