@@ -57,7 +57,8 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int,
         sim.advance_collisions(collisions)
         rates.append(collisions / (time.perf_counter() - t0))
         cpu_rates.append(collisions / max(time.process_time() - c0, 1e-9))
-    nbytes = sum(sim.s[k].nbytes for k in STATE)
+    # (the warm fields are views of one array of 64-byte rows: it counts whole)
+    nbytes = sum(sim.s[k].nbytes for k in STATE if k not in L.WARM_NAMES) + sim.s["warm"].nbytes
     d = sim.diagnostics
     return {"n": scene.n_particles, "collisions_per_s": statistics.median(rates),
             "collisions_per_cpu_s": statistics.median(cpu_rates), "cpu_rates": cpu_rates,
@@ -304,7 +305,7 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
 
     def fresh():
         s2 = {k: v.copy() for k, v in sim.s.items() if k in STATE}
-        L.hot_views(s2)
+        L.relayout(s2)
         return L.pack(s2)
 
     kp, kc, ke, kt, kq = fresh()

@@ -46,7 +46,7 @@ from hybridshear.edmd.layout import (
     D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_EXIT, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
     LX, LY, LZ, MEASURING, NBINS, NCX, NCY, NCZ, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
     SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
-    HOT_POS, HOT_TB, HOT_TP, HOT_VEL,
+    HOT_POS, HOT_TB, HOT_TP, HOT_VEL, WARM_ROW,
 )
 from hybridshear.edmd.prefetch import prefetch
 
@@ -687,18 +687,22 @@ def _prefetch_slot(j, heap, hkey, hpos):
 @njit(cache=True, error_model="numpy", inline="always")
 def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, ev_j, ev_jc,
                   hpos, ip):
-    """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
-    the angular velocity of rough spheres, the accounting start while measuring)."""
+    """Prefetch every row of particle p that its event reads (hot and warm rows, heap slot,
+    list; the angular velocity of rough spheres).  The warm fields (``nonaff`` … ``nn``,
+    :data:`~hybridshear.edmd.layout.WARM`) share one 64-byte row, which starts at ``nonaff``'s
+    row; kept as separate arrays (not as the simulation lays them out) they are prefetched
+    one by one."""
     prefetch(hot, p, 0)
-    prefetch(ev_kind, p, 0)
-    prefetch(ev_j, p, 0)
-    prefetch(ev_jc, p, 0)
-    prefetch(count, p, 0)
-    prefetch(tlast, p, 0)
-    prefetch(rapid, p, 0)
-    if ip[MEASURING] != 0:
-        prefetch(tacc, p, 0)
     prefetch(nonaff, p, 0)
+    if nonaff.strides[0] != WARM_ROW:
+        prefetch(ev_kind, p, 0)
+        prefetch(ev_j, p, 0)
+        prefetch(ev_jc, p, 0)
+        prefetch(count, p, 0)
+        prefetch(tlast, p, 0)
+        prefetch(rapid, p, 0)
+        if ip[MEASURING] != 0:
+            prefetch(tacc, p, 0)
     if ip[ROUGH] != 0:
         prefetch(omg, p, 0)
     prefetch(hpos, p, 0)
@@ -739,6 +743,7 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
             prefetch(nbr, p, 0)
             prefetch(nbr, p, 64)
             prefetch(hot, p, 0)
+            prefetch(nn, p, 0)  # (its warm row)
 
 
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be

@@ -55,9 +55,7 @@ HOT_POS, HOT_VEL, HOT_TP, HOT_TB, N_HOT = 0, 3, 6, 7, 8
 def hot_array(n: int):
     """An (n, 8) float64 array whose rows start on 64-byte boundaries (one cache line each)."""
     import numpy as np
-    buf = np.zeros(n * N_HOT + N_HOT)
-    off = (-buf.ctypes.data % 64) // 8
-    return buf[off:off + n * N_HOT].reshape(n, N_HOT)
+    return _aligned_rows(n, N_HOT, np.float64)
 
 
 def hot_views(s: dict) -> None:
@@ -67,6 +65,54 @@ def hot_views(s: dict) -> None:
     s["vel"] = h[:, HOT_VEL:HOT_VEL + 3]
     s["tp"] = h[:, HOT_TP]
     s["tb"] = h[:, HOT_TB]
+
+
+# --- warm per-particle state: the other fields an event of the particle touches, one row ------
+#: (field, dtype, byte offset in the row, columns; 0 for a 1-D field) of the ``warm`` rows:
+#: the fields that a collision, a prediction or a pop reads or writes besides the hot row, so
+#: that a particle's event misses one line for them instead of one per array (at N = 256 000
+#: the state is five times the last-level cache)
+WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
+        ("count", "i4", 40, 0), ("rapid", "i4", 44, 0), ("ev_j", "i4", 48, 0),
+        ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0))
+#: bytes of a warm row (one cache line)
+WARM_ROW = 64
+WARM_NAMES = tuple(w[0] for w in WARM)
+
+
+def _aligned_rows(n: int, width: int, dtype):
+    """A zeroed (n, width) array of ``dtype`` whose rows start on 64-byte boundaries."""
+    import numpy as np
+    size = np.dtype(dtype).itemsize
+    buf = np.zeros(n * width + 64 // size, dtype)
+    off = (-buf.ctypes.data % 64) // size
+    return buf[off:off + n * width].reshape(n, width)
+
+
+def warm_views(s: dict, n: int) -> None:
+    """Give the state dict ``s`` a fresh zeroed ``warm`` array of n rows and set its fields
+    (:data:`WARM`) to views of it (strided arrays: row i of every field in row i's line)."""
+    import numpy as np
+    w = _aligned_rows(n, WARM_ROW, np.uint8)
+    s["warm"] = w
+    for name, dt, off, cols in WARM:
+        size = np.dtype(dt).itemsize
+        v = w[:, off:off + size * max(cols, 1)].view(dt)
+        s[name] = v if cols else v[:, 0]
+
+
+def relayout(s: dict) -> None:
+    """Copy the hot and warm fields of the state dict ``s`` (arrays of any layout, e.g. read
+    from a checkpoint or copied) into fresh aligned rows, in place of the arrays."""
+    n = s["hot"].shape[0]
+    hot = hot_array(n)
+    hot[:] = s["hot"]
+    s["hot"] = hot
+    hot_views(s)
+    old = {k: s[k] for k in WARM_NAMES}
+    warm_views(s, n)
+    for k in WARM_NAMES:
+        s[k][...] = old[k]
 
 
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------

@@ -80,10 +80,11 @@ class MemoryRefused(SceneError):
 
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
-#: list build time: 8 float64), omg and nonaff (n×3 float64), tacc, tlast, hkey (8 bytes), img
-#: (n×3 int32), ctr (n×3 float32), rapid, count, label, nxt, ev_j, ev_jc, heap, hpos (int32), the
-#: neighbour list (LIST_ROOM int32), nn and ev_kind (int8)
-STATE_BYTES_PER_PARTICLE = 64 + 2 * 24 + 3 * 8 + 2 * 12 + 8 * 4 + 4 * LIST_ROOM + 2
+#: list build time: 8 float64), the warm row (nonaff, tlast, tacc, count, rapid, ev_j, ev_jc,
+#: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), omg (n×3 float64), hkey
+#: (8 bytes), img (n×3 int32), ctr (n×3 float32), label, nxt, heap, hpos (int32), the neighbour
+#: list (LIST_ROOM int32)
+STATE_BYTES_PER_PARTICLE = 64 + L.WARM_ROW + 24 + 8 + 2 * 12 + 4 * 4 + 4 * LIST_ROOM
 
 
 def shell_radius(phi: float, sheared: bool = True) -> float:
@@ -393,22 +394,18 @@ class Simulation:
         s["vel"][:] = vel
         pos, vel = s["pos"], s["vel"]
         s["omg"] = omg
-        s["tacc"] = np.zeros(n)
-        s["nonaff"] = np.zeros((n, 3))
-        s["tlast"] = np.full(n, -1e300)
-        # indices, counters and image counts in 32 bits (memory per particle; N < 2³¹)
-        s["rapid"] = np.zeros(n, dtype=np.int32)
-        s["count"] = np.zeros(n, dtype=np.int32)
+        # tacc, nonaff, tlast, rapid, count, nn, ev_kind, ev_j, ev_jc: views of the warm rows
+        # (zeroed; indices and counters in 32 bits, N < 2³¹)
+        L.warm_views(s, n)
+        s["tlast"][:] = -1e300
         s["img"] = np.zeros((n, 3), dtype=np.int32)
         s["label"] = np.arange(n, dtype=np.int32)
         s["ctr"] = np.zeros((n, 3), dtype=np.float32)
         s["head"] = np.full(ngrid ** 3, -1, dtype=np.int32)
         s["nxt"] = np.full(n, -1, dtype=np.int32)
         s["nbr"] = np.zeros((n, LIST_ROOM), dtype=np.int32)
-        s["nn"] = np.zeros(n, dtype=np.int8)
-        s["ev_kind"] = np.full(n, L.EV_NONE, dtype=np.int8)
-        s["ev_j"] = np.full(n, -1, dtype=np.int32)
-        s["ev_jc"] = np.zeros(n, dtype=np.int32)
+        s["ev_kind"][:] = L.EV_NONE
+        s["ev_j"][:] = -1
         s["heap"], s["hkey"] = heap_arrays(n)  # (cache-line aligned)
         s["hkey"][:] = np.inf
         s["hpos"] = np.zeros(n, dtype=np.int32)
@@ -1034,9 +1031,6 @@ class Simulation:
         self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
         if self.s["hot"].shape != (saved.n_particles, L.N_HOT) or self.s["hot"].dtype != float:
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
-        hot = L.hot_array(saved.n_particles)
-        hot[:] = self.s["hot"]
-        self.s["hot"] = hot
         L.hot_views(self.s)
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
@@ -1054,6 +1048,7 @@ class Simulation:
             if a.shape != b.shape or a.dtype != b.dtype:
                 raise CheckpointError(f"checkpoint {path}: array {k!r} is {a.dtype}{a.shape}, "
                                       f"this version needs {b.dtype}{b.shape}")
+        L.relayout(self.s)  # the hot and warm fields into their rows
         try:
             self.blocks = [b.copy() for b in np.asarray(arrays["blocks"], dtype=float)
                            .reshape(-1, L.N_ACC)]
