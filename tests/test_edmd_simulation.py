@@ -203,12 +203,13 @@ def test_memory_estimate_counts_the_state_arrays():
     from hybridshear.edmd.simulation import STATE, STATE_BYTES_PER_PARTICLE, memory_estimate
     sc = _scene(n_particles=500)
     sim = Simulation(sc)
-    from hybridshear.edmd.layout import WARM_NAMES
-    # the warm fields are views of one array of 64-byte rows: that array counts, padding and all
+    from hybridshear.edmd.layout import ROW_NAMES
+    # the warm and centre fields are views of arrays of rows: those count, padding and all
     per_particle = sum(sim.s[k].nbytes for k in STATE
-                       if sim.s[k].shape[:1] == (500,) and k not in WARM_NAMES)
-    per_particle += sim.s["warm"].nbytes
-    assert all(sim.s[k].base is not None for k in WARM_NAMES)
+                       if sim.s[k].shape[:1] == (500,) and k not in ROW_NAMES)
+    per_particle += sim.s["warm"].nbytes + sim.s["centre"].nbytes
+    assert sim.s["warm"].shape == (500, 64) and sim.s["centre"].shape == (500, 16)
+    assert all(sim.s[k].base is not None for k in ROW_NAMES)
     assert per_particle == STATE_BYTES_PER_PARTICLE * 500
     cells = sim.s["head"].nbytes
     assert memory_estimate(sc) >= per_particle + cells

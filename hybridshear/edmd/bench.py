@@ -57,8 +57,7 @@ def measure(scene: Scene, warm: float, collisions: int, repeats: int,
         sim.advance_collisions(collisions)
         rates.append(collisions / (time.perf_counter() - t0))
         cpu_rates.append(collisions / max(time.process_time() - c0, 1e-9))
-    # (the warm fields are views of one array of 64-byte rows: it counts whole)
-    nbytes = sum(sim.s[k].nbytes for k in STATE if k not in L.WARM_NAMES) + sim.s["warm"].nbytes
+    nbytes = L.state_nbytes(sim.s, STATE)
     d = sim.diagnostics
     return {"n": scene.n_particles, "collisions_per_s": statistics.median(rates),
             "collisions_per_cpu_s": statistics.median(cpu_rates), "cpu_rates": cpu_rates,
@@ -168,7 +167,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                                       fp, clk, pbuf, heap, hkey, hpos, cyc)
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
-                                      nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                                      ctr, nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
                 cyc[5] += _cycles() - d
                 continue
             b = _cycles()
@@ -204,8 +203,8 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                               fp, clk, pbuf, heap, hkey, hpos, cyc)
         h = _cycles()
         if far:
-            K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                              ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+            K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
+                              nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
         cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start

@@ -686,15 +686,16 @@ def _prefetch_slot(j, heap, hkey, hpos):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, ev_j, ev_jc,
-                  hpos, ip):
-    """Prefetch every row of particle p that its event reads (hot and warm rows, heap slot,
-    list; the angular velocity of rough spheres).  The warm fields (``nonaff`` … ``nn``,
+def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind, ev_j,
+                  ev_jc, hpos, ip):
+    """Prefetch every row of particle p that its event reads (hot, warm and centre rows, heap
+    slot, list; the angular velocity of rough spheres).  The warm fields (``nonaff`` … ``nn``,
     :data:`~hybridshear.edmd.layout.WARM`) share one 64-byte row, which starts at ``nonaff``'s
     row; kept as separate arrays (not as the simulation lays them out) they are prefetched
     one by one."""
     prefetch(hot, p, 0)
     prefetch(nonaff, p, 0)
+    prefetch(ctr, p, 0)
     if nonaff.strides[0] != WARM_ROW:
         prefetch(ev_kind, p, 0)
         prefetch(ev_j, p, 0)
@@ -712,8 +713,8 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_kind,
-                    ev_j, ev_jc, hpos, ip, ahead):
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, nn,
+                    ev_kind, ev_j, ev_jc, hpos, ip, ahead):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
     partner of the next event (whose own rows were prefetched one event ago) and, with
@@ -728,12 +729,12 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
         if hkey[q] < km:
             km = hkey[q]
             m = q
-    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
+    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind,
                   ev_j, ev_jc, hpos, ip)
     a = heap[0]
     if ev_kind[a] == EV_COLLISION:
-        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
-                      ev_j, ev_jc, hpos, ip)
+        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
+                      ev_kind, ev_j, ev_jc, hpos, ip)
         if ahead:
             # a predicts again after its event, valid or not: its partners' hot rows now, a
             # whole event before they are read (a's list was prefetched one event ago)
@@ -784,8 +785,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
                                                          ev_jc, count, fp, clk, pbuf))
                 if far:
-                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
-                                    nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr,
+                                    nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -813,8 +814,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             else:
                 return LOOP_LISTFULL
         if far:
-            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                            ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
+                            nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP

@@ -67,7 +67,7 @@ def hot_views(s: dict) -> None:
     s["tb"] = h[:, HOT_TB]
 
 
-# --- warm per-particle state: the other fields an event of the particle touches, one row ------
+# --- rows of per-particle fields: views of one array of aligned rows -----------------------
 #: (field, dtype, byte offset in the row, columns; 0 for a 1-D field) of the ``warm`` rows:
 #: the fields that a collision, a prediction or a pop reads or writes besides the hot row, so
 #: that a particle's event misses one line for them instead of one per array (at N = 256 000
@@ -75,13 +75,20 @@ def hot_views(s: dict) -> None:
 WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
         ("count", "i4", 40, 0), ("rapid", "i4", 44, 0), ("ev_j", "i4", 48, 0),
         ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0))
+#: the ``centre`` rows (16 bytes, four to a line): shell centre and the next particle of its
+#: cell's list, which a list rebuild reads together for every candidate of the cells it scans
+CENTRE = (("ctr", "f4", 0, 3), ("nxt", "i4", 12, 0))
+#: row arrays of the state dict: name, fields, bytes a row
+ROWS = (("warm", WARM, 64), ("centre", CENTRE, 16))
 #: bytes of a warm row (one cache line)
 WARM_ROW = 64
-WARM_NAMES = tuple(w[0] for w in WARM)
+#: the fields held in rows (their arrays are views)
+ROW_NAMES = tuple(f[0] for _, fields, _ in ROWS for f in fields)
 
 
 def _aligned_rows(n: int, width: int, dtype):
-    """A zeroed (n, width) array of ``dtype`` whose rows start on 64-byte boundaries."""
+    """A zeroed (n, width) array of ``dtype`` whose rows start on 64-byte boundaries (the
+    first row; every row when width × itemsize divides or is a multiple of 64)."""
     import numpy as np
     size = np.dtype(dtype).itemsize
     buf = np.zeros(n * width + 64 // size, dtype)
@@ -89,30 +96,38 @@ def _aligned_rows(n: int, width: int, dtype):
     return buf[off:off + n * width].reshape(n, width)
 
 
-def warm_views(s: dict, n: int) -> None:
-    """Give the state dict ``s`` a fresh zeroed ``warm`` array of n rows and set its fields
-    (:data:`WARM`) to views of it (strided arrays: row i of every field in row i's line)."""
+def row_views(s: dict, n: int) -> None:
+    """Give the state dict ``s`` fresh zeroed row arrays of n rows (:data:`ROWS`) and set their
+    fields to views of them (strided arrays: row i of every field of a group in one row)."""
     import numpy as np
-    w = _aligned_rows(n, WARM_ROW, np.uint8)
-    s["warm"] = w
-    for name, dt, off, cols in WARM:
-        size = np.dtype(dt).itemsize
-        v = w[:, off:off + size * max(cols, 1)].view(dt)
-        s[name] = v if cols else v[:, 0]
+    for group, fields, width in ROWS:
+        w = _aligned_rows(n, width, np.uint8)
+        s[group] = w
+        for name, dt, off, cols in fields:
+            size = np.dtype(dt).itemsize
+            v = w[:, off:off + size * max(cols, 1)].view(dt)
+            s[name] = v if cols else v[:, 0]
 
 
 def relayout(s: dict) -> None:
-    """Copy the hot and warm fields of the state dict ``s`` (arrays of any layout, e.g. read
+    """Copy the hot and row fields of the state dict ``s`` (arrays of any layout, e.g. read
     from a checkpoint or copied) into fresh aligned rows, in place of the arrays."""
     n = s["hot"].shape[0]
     hot = hot_array(n)
     hot[:] = s["hot"]
     s["hot"] = hot
     hot_views(s)
-    old = {k: s[k] for k in WARM_NAMES}
-    warm_views(s, n)
-    for k in WARM_NAMES:
+    old = {k: s[k] for k in ROW_NAMES}
+    row_views(s, n)
+    for k in ROW_NAMES:
         s[k][...] = old[k]
+
+
+def state_nbytes(s: dict, names) -> int:
+    """Bytes of the arrays ``names`` of the state dict, the row arrays counted whole (padding
+    included) in place of their fields."""
+    return sum(s[k].nbytes for k in names if k not in ROW_NAMES) + \
+        sum(s[g].nbytes for g, _, _ in ROWS)
 
 
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------

@@ -32,8 +32,12 @@ from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd.layout import (
     C_NNMAX, DELTA0, GAMMA, HORIZON, LX, LY, LZ, NCX, NCY, NCZ, SKIN, WX, WY, WZ,
 )
+from hybridshear.edmd.prefetch import prefetch
 
 INF = np.inf
+#: from this N on (the state far larger than the core's cache) a rebuild prefetches the first
+#: candidate of every cell it scans before it walks the cells' lists
+PREFETCH_LINK_MIN_N = 16384
 #: centres closer than 1 + 2δ_s + LIST_TOL are listed (rounding of the centre distance)
 LIST_TOL = 1e-7
 
@@ -272,6 +276,20 @@ def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
 
 # --------------------------------------------------------------------------------- lists --
 @njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_cells(nc, cells, head, ctr, tb, sheared):
+    """Prefetch the centre row (centre, next in the cell) of the first particle of each of the
+    ``nc`` cells, and under shear its hot row (its list's build time ``tb``): the walks of the
+    cells' lists then start without a miss each."""
+    for q in range(nc):
+        j = head[cells[q]]
+        if j >= 0:
+            prefetch(ctr, j, 0)
+            if sheared:
+                prefetch(tb, j, 0)
+
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _unlist(i, j, nbr, nn):
     """Remove i from j's list (order of the rest kept but for the last entry, moved in)."""
     m = nn[j] - 1
@@ -419,6 +437,8 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_
     c2 = np.float64(ctr[i, 2])
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
+        _prefetch_cells(nc, scratch, head, ctr, tb, False)
     _, old, keep = _scratch_parts(scratch, nbr.shape[1])
     ok = True
     for q in range(nc):
@@ -454,6 +474,8 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_
     c2 = np.float64(ctr[i, 2])
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
+    if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
+        _prefetch_cells(nc, scratch, head, ctr, tb, True)
     ok = True
     ids, old, keep = _scratch_parts(scratch, nbr.shape[1])
     m = 0

@@ -81,10 +81,10 @@ class MemoryRefused(SceneError):
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
 #: list build time: 8 float64), the warm row (nonaff, tlast, tacc, count, rapid, ev_j, ev_jc,
-#: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), omg (n×3 float64), hkey
-#: (8 bytes), img (n×3 int32), ctr (n×3 float32), label, nxt, heap, hpos (int32), the neighbour
-#: list (LIST_ROOM int32)
-STATE_BYTES_PER_PARTICLE = 64 + L.WARM_ROW + 24 + 8 + 2 * 12 + 4 * 4 + 4 * LIST_ROOM
+#: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), the centre row (ctr
+#: n×3 float32, nxt int32), omg (n×3 float64), hkey (8 bytes), img (n×3 int32), label, heap,
+#: hpos (int32), the neighbour list (LIST_ROOM int32)
+STATE_BYTES_PER_PARTICLE = 64 + L.WARM_ROW + 16 + 24 + 8 + 12 + 3 * 4 + 4 * LIST_ROOM
 
 
 def shell_radius(phi: float, sheared: bool = True) -> float:
@@ -394,15 +394,14 @@ class Simulation:
         s["vel"][:] = vel
         pos, vel = s["pos"], s["vel"]
         s["omg"] = omg
-        # tacc, nonaff, tlast, rapid, count, nn, ev_kind, ev_j, ev_jc: views of the warm rows
-        # (zeroed; indices and counters in 32 bits, N < 2³¹)
-        L.warm_views(s, n)
+        # tacc, nonaff, tlast, rapid, count, nn, ev_kind, ev_j, ev_jc: views of the warm rows,
+        # ctr and nxt of the centre rows (zeroed; indices and counters in 32 bits, N < 2³¹)
+        L.row_views(s, n)
         s["tlast"][:] = -1e300
         s["img"] = np.zeros((n, 3), dtype=np.int32)
         s["label"] = np.arange(n, dtype=np.int32)
-        s["ctr"] = np.zeros((n, 3), dtype=np.float32)
         s["head"] = np.full(ngrid ** 3, -1, dtype=np.int32)
-        s["nxt"] = np.full(n, -1, dtype=np.int32)
+        s["nxt"][:] = -1
         s["nbr"] = np.zeros((n, LIST_ROOM), dtype=np.int32)
         s["ev_kind"][:] = L.EV_NONE
         s["ev_j"][:] = -1
