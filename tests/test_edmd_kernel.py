@@ -466,3 +466,36 @@ def test_heap_arrays_put_every_group_of_children_with_their_particles_on_one_cac
             lo = min(hkey[first:first + 1].ctypes.data, heap[first:first + 1].ctypes.data)
             hi = max(hkey[last:last + 1].ctypes.data + 7, heap[last:last + 1].ctypes.data + 3)
             assert lo % 64 == 0 and lo // 64 == hi // 64
+
+
+def test_row_fields_share_their_particles_row_without_overlap():
+    # every field of a row group lies inside its particle's row, and writing one field leaves
+    # the others as they were (the byte offsets of layout.ROWS do not overlap)
+    s = {}
+    n = 9
+    L.row_views(s, n)
+    rng = np.random.default_rng(2)
+    want = {}
+    for group, fields, width in L.ROWS:
+        rows = s[group]
+        assert rows.shape == (n, width) and rows.ctypes.data % 64 == 0
+        for name, dt, off, cols in fields:
+            a = s[name]
+            assert a.dtype == np.dtype(dt) and a.shape == ((n, cols) if cols else (n,))
+            for i in (0, 4, n - 1):
+                lo = a[i:i + 1].ctypes.data
+                assert rows[i].ctypes.data <= lo and lo + a.dtype.itemsize * max(cols, 1) \
+                    <= rows[i].ctypes.data + width
+            v = rng.integers(-100, 100, a.shape).astype(dt)
+            a[...] = v
+            want[name] = v
+    for name, v in want.items():
+        assert np.array_equal(s[name], v), name
+    # relayout copies the fields of any layout into fresh rows
+    t = {k: v.copy() for k, v in want.items()}
+    t["hot"] = rng.random((n, L.N_HOT))
+    hot = t["hot"].copy()
+    L.relayout(t)
+    assert np.array_equal(t["hot"], hot) and t["hot"].ctypes.data % 64 == 0
+    for name, v in want.items():
+        assert np.array_equal(t[name], v) and t[name].base is not None, name

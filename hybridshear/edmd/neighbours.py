@@ -276,16 +276,25 @@ def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
 
 # --------------------------------------------------------------------------------- lists --
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_cells(nc, cells, head, ctr, tb, sheared):
-    """Prefetch the centre row (centre, next in the cell) of the first particle of each of the
-    ``nc`` cells, and under shear its hot row (its list's build time ``tb``): the walks of the
-    cells' lists then start without a miss each."""
+def _prefetch_cells(nc, cells, head, nxt, ctr, tb, sheared):
+    """Prefetch the centre row (centre, next in the cell) of the first two particles of each
+    of the ``nc`` cells, and under shear their hot rows (their lists' build time ``tb``): the
+    walks of the cells' lists then start without a miss each (the second particle's number
+    is read from the first's row, prefetched in the first pass)."""
     for q in range(nc):
         j = head[cells[q]]
         if j >= 0:
             prefetch(ctr, j, 0)
             if sheared:
                 prefetch(tb, j, 0)
+    for q in range(nc):
+        j = head[cells[q]]
+        if j >= 0:
+            j = nxt[j]
+            if j >= 0:
+                prefetch(ctr, j, 0)
+                if sheared:
+                    prefetch(tb, j, 0)
 
 
 
@@ -438,7 +447,7 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
     if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
-        _prefetch_cells(nc, scratch, head, ctr, tb, False)
+        _prefetch_cells(nc, scratch, head, nxt, ctr, tb, False)
     _, old, keep = _scratch_parts(scratch, nbr.shape[1])
     ok = True
     for q in range(nc):
@@ -475,7 +484,7 @@ def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_
     xe = epoch_x(ctr, tb, i, fp)
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
     if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
-        _prefetch_cells(nc, scratch, head, ctr, tb, True)
+        _prefetch_cells(nc, scratch, head, nxt, ctr, tb, True)
     ok = True
     ids, old, keep = _scratch_parts(scratch, nbr.shape[1])
     m = 0
