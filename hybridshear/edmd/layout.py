@@ -133,7 +133,9 @@ def state_nbytes(s: dict, names) -> int:
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------
 from collections import namedtuple  # noqa: E402
 
-#: per-particle state: the hot rows (of which pos, vel, tp, tb are views), position at the particle's own time ``tp``, lab velocity, angular velocity,
+#: per-particle state (a simulation's ``tacc`` … ``count`` are views of the warm rows, :data:`ROWS`):
+#: the hot rows (of which pos, vel, tp, tb are views), position at the particle's own time
+#: ``tp``, lab velocity, angular velocity,
 #: build time of its neighbour list ``tb``, start of its open accounting interval, non-affine
 #: displacement, last collision time, run of rapid collisions, collision counter (invalidates
 #: stale predictions), image counts, original number (the kernel keeps the particles in spatial
@@ -141,10 +143,12 @@ from collections import namedtuple  # noqa: E402
 Particles = namedtuple("Particles",
                        "hot pos vel omg tp tb tacc nonaff tlast rapid count img label")
 #: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
-#: singly linked lists), the lists (n, K) and their lengths
+#: singly linked lists), the lists (n, K) and their lengths (``ctr`` and ``nxt`` views of the
+#: centre rows, ``nn`` of the warm rows)
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
 #: one scheduled event per particle (kind, partner, partner's counter) and the heap (particle
-#: and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`); the key of
+#: and key of every slot, interleaved, :func:`~hybridshear.edmd.calendar.heap_arrays`; slot of
+#: every particle: :mod:`hybridshear.edmd.calendar`); the key of
 #: particle i's slot, ``hkey[hpos[i]]``, is the time of its event
 Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
