@@ -448,24 +448,19 @@ def test_no_numba_cache_is_older_than_its_code():
                        f"than {stale[0][1]}: run python tools/edmd_cache_check.py --clear")
 
 
-def test_heap_arrays_put_every_group_of_children_with_their_particles_on_one_cache_line():
-    # slot s's 4 children are 4s + 1 ... 4s + 4: their keys and particles (interleaved slots of
-    # 16 bytes) fill one 64-byte line
+def test_heap_arrays_put_every_group_of_grandchildren_on_whole_cache_lines():
+    # slot s's 16 grandchildren are 16s + 5 ... 16s + 20: two 64-byte lines of keys, one of
+    # particles, and each group of 4 children inside one line
     from hybridshear.edmd.calendar import heap_arrays
     for n in (1, 100, 4001):
         heap, hkey = heap_arrays(n)
         assert heap.shape == hkey.shape == (n,) and heap.dtype == np.int32 \
             and hkey.dtype == np.float64 and not heap.any() and not hkey.any()
-        hkey[:] = np.arange(n) + 0.5
-        heap[:] = -np.arange(n)
-        assert np.array_equal(hkey, np.arange(n) + 0.5) and np.array_equal(heap, -np.arange(n))
-        if n < 20:
-            continue
-        for s in range(4):
-            first, last = 4 * s + 1, 4 * s + 4
-            lo = min(hkey[first:first + 1].ctypes.data, heap[first:first + 1].ctypes.data)
-            hi = max(hkey[last:last + 1].ctypes.data + 7, heap[last:last + 1].ctypes.data + 3)
-            assert lo % 64 == 0 and lo // 64 == hi // 64
+        for s in range(3):
+            assert (hkey.ctypes.data + 8 * (16 * s + 5)) % 64 == 0
+            assert (heap.ctypes.data + 4 * (16 * s + 5)) % 64 == 0
+        for c in (1, 5, 9):  # a group of children never straddles a line
+            assert (hkey.ctypes.data + 8 * c) // 64 == (hkey.ctypes.data + 8 * (c + 3)) // 64
 
 
 def test_row_fields_share_their_particles_row_without_overlap():

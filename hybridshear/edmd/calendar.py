@@ -71,24 +71,21 @@ def _sift_down(heap, hkey, hpos, s, i, k):
     children the first is taken).
 
     In a heap of ``PREFETCH_MIN_SLOTS`` or more, at every level the keys and particles of the
-    grandchildren (16 consecutive slots: four cache lines of the interleaved slots of
-    :func:`heap_arrays`; two lines of keys and one of particles in separate arrays) are
-    prefetched, so that in a heap larger than the cache the next level's misses overlap with
-    this level's comparisons instead of following them."""
+    grandchildren (16 consecutive slots, two
+    cache lines of ``hkey`` and one of ``heap`` when aligned as :func:`heap_arrays` aligns
+    them) are prefetched, so that in a heap larger than the cache the next level's misses
+    overlap with this level's comparisons instead of following them."""
     n = heap.shape[0]
     far = n >= PREFETCH_MIN_SLOTS
-    apart = heap.strides[0] != hkey.strides[0]  # (not interleaved)
-    span = ARITY * ARITY * hkey.strides[0]
     while True:
         c = ARITY * s + 1
         if c >= n:
             break
         if far:
             g = ARITY * c + 1
-            for off in range(0, span, 64):
-                prefetch(hkey, g, off)
-            if apart:
-                prefetch(heap, g, 0)
+            prefetch(hkey, g, 0)
+            prefetch(hkey, g, 64)
+            prefetch(heap, g, 0)
         m = c
         km = hkey[c]
         for q in range(c + 1, min(c + ARITY, n)):
@@ -119,19 +116,18 @@ def heap_update(heap, hkey, hpos, i, k):
         _sift_down(heap, hkey, hpos, s, i, k)
 
 
-#: bytes of an interleaved heap slot (its key, its particle, 4 bytes of padding)
-SLOT_BYTES = 16
-
-
 def heap_arrays(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Zeroed ``heap`` (int32) and ``hkey`` (float64) of n slots, interleaved: views of one
-    array of 16-byte slots (key, particle), so that a sift reads a level's four keys and their
-    particles from one cache line; aligned so that the four children of a slot (4s + 1 … 4s + 4)
-    fill one line: slot 1 on a 64-byte boundary."""
-    buf = np.zeros((n + 64 // SLOT_BYTES + 1) * SLOT_BYTES, np.uint8)
-    off = (-(buf.ctypes.data + SLOT_BYTES)) % 64
-    slots = buf[off:off + n * SLOT_BYTES].reshape(n, SLOT_BYTES)
-    return slots[:, 8:12].view(np.int32)[:, 0], slots[:, 0:8].view(np.float64)[:, 0]
+    """Zeroed ``heap`` (int32) and ``hkey`` (float64) of n slots, aligned so that the four
+    children of a slot never straddle a cache line and the sixteen grandchildren fill whole
+    lines: ``hkey[5]`` and ``heap[5]`` on 64-byte boundaries (slot s's grandchildren are
+    16s + 5 … 16s + 20)."""
+    out = []
+    for dtype in (np.int32, np.float64):
+        size = np.dtype(dtype).itemsize
+        buf = np.zeros(n + 64 // size + 8, dtype)
+        off = ((-(buf.ctypes.data + 5 * size)) % 64) // size
+        out.append(buf[off:off + n])
+    return out[0], out[1]
 
 
 def heap_check(heap: np.ndarray, hkey: np.ndarray, key: np.ndarray) -> bool:

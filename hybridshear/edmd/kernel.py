@@ -681,8 +681,7 @@ def _prefetch_slot(j, heap, hkey, hpos):
     prefetch(hkey, p, 0)
     prefetch(hkey, (p - 1) // ARITY, 0)
     prefetch(hkey, ARITY * s + 1, 0)
-    if heap.strides[0] != hkey.strides[0]:  # (not interleaved: the particles apart)
-        prefetch(heap, ARITY * s + 1, 0)
+    prefetch(heap, ARITY * s + 1, 0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

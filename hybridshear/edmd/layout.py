@@ -147,8 +147,7 @@ Particles = namedtuple("Particles",
 #: centre rows, ``nn`` of the warm rows)
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
 #: one scheduled event per particle (kind, partner, partner's counter) and the heap (particle
-#: and key of every slot, interleaved, :func:`~hybridshear.edmd.calendar.heap_arrays`; slot of
-#: every particle: :mod:`hybridshear.edmd.calendar`); the key of
+#: and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`); the key of
 #: particle i's slot, ``hkey[hpos[i]]``, is the time of its event
 Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos")
 #: block accumulators, y-profiles, counters, float diagnostics
