@@ -46,7 +46,7 @@ from hybridshear.edmd.layout import (
     D_MINDIST, DELTA0, EN, ET, EV_COLLISION, EV_EXIT, EV_HORIZON, EV_NONE, GAMMA, GUARD, HORIZON, INERTIA,
     LX, LY, LZ, MEASURING, NBINS, NCX, NCY, NCZ, P_C2, P_CX, P_TIME, P_VX, P_WZ, REBASE, ROUGH,
     SKIN, ST_BADCONTACT, ST_COLLAPSE, ST_LISTFULL, ST_NAN, T_NOW, T_OFFSET, TC, V0,
-    HOT_POS, HOT_TB, HOT_TP, HOT_VEL,
+    HOT_POS, HOT_TB, HOT_TP, HOT_VEL, WARM_ROW,
 )
 from hybridshear.edmd.prefetch import prefetch
 
@@ -685,20 +685,25 @@ def _prefetch_slot(j, heap, hkey, hpos):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, ev_j, ev_jc,
-                  hpos, ip):
-    """Prefetch every row of particle p that its event reads (state, event, heap slot, list;
-    the angular velocity of rough spheres, the accounting start while measuring)."""
+def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind, ev_j,
+                  ev_jc, hpos, ip):
+    """Prefetch every row of particle p that its event reads (hot, warm and centre rows, heap
+    slot, list; the angular velocity of rough spheres).  The warm fields (``nonaff`` … ``nn``,
+    :data:`~hybridshear.edmd.layout.WARM`) share one 64-byte row, which starts at ``nonaff``'s
+    row; kept as separate arrays (not as the simulation lays them out) they are prefetched
+    one by one."""
     prefetch(hot, p, 0)
-    prefetch(ev_kind, p, 0)
-    prefetch(ev_j, p, 0)
-    prefetch(ev_jc, p, 0)
-    prefetch(count, p, 0)
-    prefetch(tlast, p, 0)
-    prefetch(rapid, p, 0)
-    if ip[MEASURING] != 0:
-        prefetch(tacc, p, 0)
     prefetch(nonaff, p, 0)
+    prefetch(ctr, p, 0)
+    if nonaff.strides[0] != WARM_ROW:
+        prefetch(ev_kind, p, 0)
+        prefetch(ev_j, p, 0)
+        prefetch(ev_jc, p, 0)
+        prefetch(count, p, 0)
+        prefetch(tlast, p, 0)
+        prefetch(rapid, p, 0)
+        if ip[MEASURING] != 0:
+            prefetch(tacc, p, 0)
     if ip[ROUGH] != 0:
         prefetch(omg, p, 0)
     prefetch(hpos, p, 0)
@@ -707,8 +712,8 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn, ev_kind,
-                    ev_j, ev_jc, hpos, ip, ahead):
+def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, nn,
+                    ev_kind, ev_j, ev_jc, hpos, ip, ahead):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
     partner of the next event (whose own rows were prefetched one event ago) and, with
@@ -723,12 +728,12 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
         if hkey[q] < km:
             km = hkey[q]
             m = q
-    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
+    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind,
                   ev_j, ev_jc, hpos, ip)
     a = heap[0]
     if ev_kind[a] == EV_COLLISION:
-        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, nbr, ev_kind,
-                      ev_j, ev_jc, hpos, ip)
+        _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
+                      ev_kind, ev_j, ev_jc, hpos, ip)
         if ahead:
             # a predicts again after its event, valid or not: its partners' hot rows now, a
             # whole event before they are read (a's list was prefetched one event ago)
@@ -739,6 +744,7 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr
             prefetch(nbr, p, 0)
             prefetch(nbr, p, 64)
             prefetch(hot, p, 0)
+            prefetch(nn, p, 0)  # (its warm row)
 
 
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
@@ -778,8 +784,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                 heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
                                                          ev_jc, count, fp, clk, pbuf))
                 if far:
-                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr,
-                                    nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                    _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr,
+                                    nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -807,8 +813,8 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             else:
                 return LOOP_LISTFULL
         if far:
-            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, nbr, nn,
-                            ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+            _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
+                            nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP

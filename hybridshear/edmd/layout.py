@@ -55,9 +55,7 @@ HOT_POS, HOT_VEL, HOT_TP, HOT_TB, N_HOT = 0, 3, 6, 7, 8
 def hot_array(n: int):
     """An (n, 8) float64 array whose rows start on 64-byte boundaries (one cache line each)."""
     import numpy as np
-    buf = np.zeros(n * N_HOT + N_HOT)
-    off = (-buf.ctypes.data % 64) // 8
-    return buf[off:off + n * N_HOT].reshape(n, N_HOT)
+    return _aligned_rows(n, N_HOT, np.float64)
 
 
 def hot_views(s: dict) -> None:
@@ -69,10 +67,75 @@ def hot_views(s: dict) -> None:
     s["tb"] = h[:, HOT_TB]
 
 
+# --- rows of per-particle fields: views of one array of aligned rows -----------------------
+#: (field, dtype, byte offset in the row, columns; 0 for a 1-D field) of the ``warm`` rows:
+#: the fields that a collision, a prediction or a pop reads or writes besides the hot row, so
+#: that a particle's event misses one line for them instead of one per array (at N = 256 000
+#: the state is five times the last-level cache)
+WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
+        ("count", "i4", 40, 0), ("rapid", "i4", 44, 0), ("ev_j", "i4", 48, 0),
+        ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0))
+#: the ``centre`` rows (16 bytes, four to a line): shell centre and the next particle of its
+#: cell's list, which a list rebuild reads together for every candidate of the cells it scans
+CENTRE = (("ctr", "f4", 0, 3), ("nxt", "i4", 12, 0))
+#: row arrays of the state dict: name, fields, bytes a row
+ROWS = (("warm", WARM, 64), ("centre", CENTRE, 16))
+#: bytes of a warm row (one cache line)
+WARM_ROW = 64
+#: the fields held in rows (their arrays are views)
+ROW_NAMES = tuple(f[0] for _, fields, _ in ROWS for f in fields)
+
+
+def _aligned_rows(n: int, width: int, dtype):
+    """A zeroed (n, width) array of ``dtype`` whose rows start on 64-byte boundaries (the
+    first row; every row when width × itemsize divides or is a multiple of 64)."""
+    import numpy as np
+    size = np.dtype(dtype).itemsize
+    buf = np.zeros(n * width + 64 // size, dtype)
+    off = (-buf.ctypes.data % 64) // size
+    return buf[off:off + n * width].reshape(n, width)
+
+
+def row_views(s: dict, n: int) -> None:
+    """Give the state dict ``s`` fresh zeroed row arrays of n rows (:data:`ROWS`) and set their
+    fields to views of them (strided arrays: row i of every field of a group in one row)."""
+    import numpy as np
+    for group, fields, width in ROWS:
+        w = _aligned_rows(n, width, np.uint8)
+        s[group] = w
+        for name, dt, off, cols in fields:
+            size = np.dtype(dt).itemsize
+            v = w[:, off:off + size * max(cols, 1)].view(dt)
+            s[name] = v if cols else v[:, 0]
+
+
+def relayout(s: dict) -> None:
+    """Copy the hot and row fields of the state dict ``s`` (arrays of any layout, e.g. read
+    from a checkpoint or copied) into fresh aligned rows, in place of the arrays."""
+    n = s["hot"].shape[0]
+    hot = hot_array(n)
+    hot[:] = s["hot"]
+    s["hot"] = hot
+    hot_views(s)
+    old = {k: s[k] for k in ROW_NAMES}
+    row_views(s, n)
+    for k in ROW_NAMES:
+        s[k][...] = old[k]
+
+
+def state_nbytes(s: dict, names) -> int:
+    """Bytes of the arrays ``names`` of the state dict, the row arrays counted whole (padding
+    included) in place of their fields."""
+    return sum(s[k].nbytes for k in names if k not in ROW_NAMES) + \
+        sum(s[g].nbytes for g, _, _ in ROWS)
+
+
 # --- the kernel state in named containers (namedtuples of arrays; Numba accepts them) ------
 from collections import namedtuple  # noqa: E402
 
-#: per-particle state: the hot rows (of which pos, vel, tp, tb are views), position at the particle's own time ``tp``, lab velocity, angular velocity,
+#: per-particle state (a simulation's ``tacc`` … ``count`` are views of the warm rows, :data:`ROWS`):
+#: the hot rows (of which pos, vel, tp, tb are views), position at the particle's own time
+#: ``tp``, lab velocity, angular velocity,
 #: build time of its neighbour list ``tb``, start of its open accounting interval, non-affine
 #: displacement, last collision time, run of rapid collisions, collision counter (invalidates
 #: stale predictions), image counts, original number (the kernel keeps the particles in spatial
@@ -80,7 +143,8 @@ from collections import namedtuple  # noqa: E402
 Particles = namedtuple("Particles",
                        "hot pos vel omg tp tb tacc nonaff tlast rapid count img label")
 #: neighbour lists: shell centre of every particle (float32), the cells of the centres (heads and
-#: singly linked lists), the lists (n, K) and their lengths
+#: singly linked lists), the lists (n, K) and their lengths (``ctr`` and ``nxt`` views of the
+#: centre rows, ``nn`` of the warm rows)
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
 #: one scheduled event per particle (kind, partner, partner's counter) and the heap (particle
 #: and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`); the key of
