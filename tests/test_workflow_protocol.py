@@ -41,6 +41,18 @@ def test_out_folder_is_made_or_refused_in_one_line(tmp_path, capsys):
     assert (tmp_path / "f").read_text() == "x"
 
 
+def test_out_folder_refuses_standard_output_and_a_fifo(tmp_path, monkeypatch):
+    import os
+    # "-" was taken as a folder named "-" in the working directory
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match=r"^OUT -: standard output is not a folder"):
+        out_folder("-")
+    assert not (tmp_path / "-").exists()
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(ValueError, match=r"fifo: is not a folder \(a FIFO"):
+        out_folder(tmp_path / "fifo")
+
+
 def test_the_dynamics_workflow_refuses_a_file_as_out(tmp_path):
     import subprocess
     import sys

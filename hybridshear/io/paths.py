@@ -135,9 +135,13 @@ def check_paths(files: Mapping[str, PathLike] | None = None, *,
         _writable_folder(flag, path, target.parent)
         claim(flag, path)
     for flag, path in dirs.items():
+        if is_stdout(path):
+            raise _error(f"{flag} -: standard output is not a folder; allowed a folder path")
         st = _stat(flag, path)
         if st is not None and not stat.S_ISDIR(st.st_mode):
-            raise _error(f"{flag} {path}: is a file; allowed a folder")
+            kind = ("a file" if stat.S_ISREG(st.st_mode)
+                    else "not a folder (a FIFO, device or socket)")
+            raise _error(f"{flag} {path}: is {kind}; allowed a folder")
         target = Path(os.path.realpath(path))
         if st is not None:
             if not os.access(target, os.W_OK | os.X_OK):
