@@ -483,10 +483,10 @@ def not_uniform(docs: Iterable[dict | None]) -> str | None:
         why = inhomogeneous(x)
         if why:
             return "not homogeneous (" + why.split("; largest")[0] + ")"
-    bad = [(x, flow_failures(x)) for x in docs if flow_failures(x)]
+    fails = [(x, flow_failures(x)) for x in docs]
+    bad = [(x, f) for x, f in fails if f]
     longest_bad = max((_produce(x) for x, _ in bad), default=0.0)
-    if bad and any(usable(x) and not flow_failures(x) and _produce(x) > longest_bad
-                   for x in docs):
+    if bad and any(usable(x) and not f and _produce(x) > longest_bad for x, f in fails):
         return None
     if len(bad) >= CONFIRMATIONS:
         names = sorted({n for _, f in bad for n in f})
@@ -1135,6 +1135,7 @@ def topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
                       _seed(sc, n, "topup", len(size_docs(sc, n, d, led))), d.n_blocks)
 
 
+@_memoized
 def finite_topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
     """The next run of a finite-box reference above its target, or None: at the reference
     box, with a seed of its own, as long as the variance of its clean runs says the box still
@@ -1151,7 +1152,7 @@ def finite_topup_scene(sc: AtlasScene, d: Design, led: Ledger) -> dict | None:
     clean = [x for x in size_docs(sc, n, d, led) if clean_run(x)]
     if not clean or not runs_consistent(clean):
         return None
-    have = float(combine_runs(clean)["scene"]["produce"])
+    have = float(sum(_produce(x) for x in clean))
     worst = max(r["rel_error"] for r in rs if r["reference_size"] == n)
     need = (worst / d.target) ** 2 * have * d.safety - have
     if not need > 0:
