@@ -78,10 +78,10 @@ WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
 #: the ``centre`` rows (16 bytes, four to a line): shell centre and the next particle of its
 #: cell's list, which a list rebuild reads together for every candidate of the cells it scans
 CENTRE = (("ctr", "f4", 0, 3), ("nxt", "i4", 12, 0))
-#: row arrays of the state dict: name, fields, bytes a row
-ROWS = (("warm", WARM, 64), ("centre", CENTRE, 16))
 #: bytes of a warm row (one cache line)
 WARM_ROW = 64
+#: row arrays of the state dict: name, fields, bytes a row
+ROWS = (("warm", WARM, WARM_ROW), ("centre", CENTRE, 16))
 #: the fields held in rows (their arrays are views)
 ROW_NAMES = tuple(f[0] for _, fields, _ in ROWS for f in fields)
 

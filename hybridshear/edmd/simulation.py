@@ -84,7 +84,7 @@ class MemoryRefused(SceneError):
 #: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), the centre row (ctr
 #: n×3 float32, nxt int32), omg (n×3 float64), hkey (8 bytes), img (n×3 int32), label, heap,
 #: hpos (int32), the neighbour list (LIST_ROOM int32)
-STATE_BYTES_PER_PARTICLE = 64 + L.WARM_ROW + 16 + 24 + 8 + 12 + 3 * 4 + 4 * LIST_ROOM
+STATE_BYTES_PER_PARTICLE = 64 + sum(width for _, _, width in L.ROWS) + 24 + 8 + 12 + 3 * 4 + 4 * LIST_ROOM
 
 
 def shell_radius(phi: float, sheared: bool = True) -> float:
@@ -1030,7 +1030,6 @@ class Simulation:
         self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
         if self.s["hot"].shape != (saved.n_particles, L.N_HOT) or self.s["hot"].dtype != float:
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
-        L.hot_views(self.s)
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
         ref = cls(saved, shell_radius=_checkpoint_shell(self.s, self.box, path))
