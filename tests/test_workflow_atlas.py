@@ -639,3 +639,17 @@ def test_the_summary_of_a_finite_box_names_it_and_judges_only_its_own_n():
     assert "theory (Enskog, Gaussian)" in summ["infinite_system_vs_box"]
     line = _words(dataclasses.replace(d, scenes=(sc,)), {sc.name: summ})[0]
     assert "no infinite-box limit" in line and "not their error" in line
+
+
+def test_unusable_store_documents_are_skipped_and_said(tmp_path):
+    from hybridshear.sweep.store import Store
+    store = Store(tmp_path / "store")
+    store.root.mkdir(parents=True)
+    (store.root / "0000000000000000.json").write_text("")             # empty
+    (store.root / "1111111111111111.json").write_text('{"scene": {')   # truncated
+    led = atlas.Ledger(store)
+    assert led.docs == {} and len(led.bad) == 2
+    said = []
+    atlas.run_all(atlas.QUICK, store, lammps=False, deadline=0.0, log=said.append)
+    assert len(said) == 1 and "2 unusable document(s)" in said[0]
+

@@ -322,7 +322,8 @@ class Ledger:
     def __init__(self, store: Store) -> None:
         self.store = store
         self.docs: dict[str, dict] = {}
-        for k, doc in store.documents():
+        good, self.bad = store.scan()   # bad: empty, truncated or foreign documents, skipped
+        for k, doc in good:
             self.docs[k] = _slim(doc)
 
     def get(self, scene: dict[str, Any]) -> dict | None:
@@ -1372,6 +1373,10 @@ def run_all(d: Design, store: Store, *, lammps: bool = True, deadline: float | N
     elsewhere the process waits ``poll_s`` and looks again (the tasks that follow depend on
     the held ones)."""
     led = Ledger(store)
+    if led.bad:
+        log(f"atlas: {len(led.bad)} unusable document(s) in the store skipped (a point of "
+            f"the atlas whose document it was runs again; the file goes to store/quarantine), "
+            f"e.g. {led.bad[0].line()}")
     n = 0
     held: set[str] = set()
     while deadline is None or time.time() < deadline:
