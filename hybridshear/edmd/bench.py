@@ -32,6 +32,9 @@ SCENES = {
     "sheared": ("sheared phi=0.5 e_n=0.9 smooth", dict(phi=0.5, e_n=0.9, e_t=-1.0, shear_rate=1.0)),
     "rough": ("sheared phi=0.5 e_n=0.9 rough e_t=1", dict(phi=0.5, e_n=0.9, e_t=1.0,
                                                            shear_rate=1.0)),
+    # the dilute end of the Table 2 sweep (N = 500 there): the list rebuilds' share is largest
+    "dilute": ("sheared phi=0.41 e_n=0.7 smooth", dict(phi=0.41, e_n=0.7, e_t=-1.0,
+                                                      shear_rate=1.0)),
 }
 #: N of the side-by-side table
 N_MAIN = 4000

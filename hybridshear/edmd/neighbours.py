@@ -402,7 +402,7 @@ def _test_chunk(m, buf, delta, fp):
 @njit(cache=True, error_model="numpy", inline="always")
 def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
     """Enter the pairs of i with the listed candidates of the chunk (in the order gathered)
-    (:func:`_list_pair`); False when a list was full."""
+    (:func:`_list_ids`); False when a list was full."""
     # the listed ids moved to the front of ``ids`` without branches (which candidates are
     # listed is random), then entered
     w = 0
@@ -411,29 +411,6 @@ def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
         ids[w] = j
         w += (buf[3, k] != 0.0) & (j != i)
     return _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _list_pair(i, j, nbr, nn, cnt, old, keep, m_old):
-    """Enter the pair i, j in i's list and, unless j is one of i's ``m_old`` old partners
-    ``old`` (then flagged in ``keep``: j's list still holds i), in j's; False when a list is
-    full."""
-    kmax = nbr.shape[1]
-    q = -1
-    for k in range(m_old):  # (without a branch: where j is found is random)
-        q = k if old[k] == j else q
-    if nn[i] >= kmax or (q < 0 and nn[j] >= kmax):
-        return False
-    nbr[i, nn[i]] = j
-    nn[i] += 1
-    if q >= 0:
-        keep[q] = 1
-        return True
-    nbr[j, nn[j]] = i
-    nn[j] += 1
-    if nn[j] > cnt[C_NNMAX]:
-        cnt[C_NNMAX] = nn[j]
-    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -448,31 +425,61 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
     if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
         _prefetch_cells(nc, scratch, head, nxt, ctr, tb, False)
-    _, old, keep = _scratch_parts(scratch, nbr.shape[1])
+    ids, old, keep = _scratch_parts(scratch, nbr.shape[1])
     ok = True
+    w = 0
     for q in range(nc):
         j = head[scratch[q]]
         while j >= 0:
-            if j != i and listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
-                                 delta, fp):
-                ok &= _list_pair(i, j, nbr, nn, cnt, old, keep, m_old)
+            # (the listed ids kept without a branch: which candidates are listed is random)
+            ids[w] = j
+            w += (j != i) & listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
+                                   delta, fp)
+            if w == LINK_CHUNK:
+                ok &= _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
+                w = 0
             j = nxt[j]
+    ok &= _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
     return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old):
-    """Enter the pairs of i with ``ids[:w]`` in that order; False when a list was full."""
+    """Enter the pairs of i with ``ids[:w]`` in that order: j in i's list and, unless j is one
+    of i's ``m_old`` old partners ``old`` (then flagged in ``keep``: j's list still holds i), i
+    in j's.  False when a list was full (that pair is skipped, the rest entered).
+
+    One flat loop (as a loop over an inlined per-pair helper it cost about three times as
+    much)."""
+    kmax = nbr.shape[1]
     ok = True
+    ni = nn[i]
     for k in range(w):
-        ok &= _list_pair(i, ids[k], nbr, nn, cnt, old, keep, m_old)
+        j = ids[k]
+        q = -1
+        for p in range(m_old):  # (without a branch: where j is found is random)
+            q = p if old[p] == j else q
+        if ni >= kmax or (q < 0 and nn[j] >= kmax):
+            ok = False
+            continue
+        nbr[i, ni] = j
+        ni += 1
+        if q >= 0:
+            keep[q] = 1
+        else:
+            nj = nn[j]
+            nbr[j, nj] = i
+            nn[j] = nj + 1
+            if nj + 1 > cnt[C_NNMAX]:
+                cnt[C_NNMAX] = nj + 1
+    nn[i] = ni
     return ok
 
 
 @njit(cache=True, error_model="numpy")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_old):
     """List i (centre built at t) against every centre in the cells (both sides; ``m_old``:
-    the length of i's old list, kept in ``scratch``, :func:`_list_pair`), then put i
+    the length of i's old list, kept in ``scratch``, :func:`_list_ids`), then put i
     in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered
     ``LINK_CHUNK`` at a time (walking the cells' lists), tested in one loop and entered in the
     order found (:func:`_test_chunk`: many pairs need a wrap, which costs mispredicted branches
