@@ -235,7 +235,7 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
     return best_t
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _fold(i, t, pos, vel, img, fp, clk):
     """Bring particle i (its state at time t = tp[i]) back into the primary box."""
     ly = fp[LY]
@@ -258,12 +258,14 @@ def _fold(i, t, pos, vel, img, fp, clk):
             img[i, a] += int(f)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
             cnt, fp, ip, clk, scratch, lbuf):
     """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
-    it a new shell and list.  Returns False when a list is full."""
-    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    it a new shell and list.  Returns False when a list is full.  Inlined into the event loop
+    with the whole list rebuild (as calls, each passing a dozen arrays or more, they cost 4-6 %
+    of the run time: 1.036x elastic at N = 4000, 1.06x sheared φ 0.41 at N = 500)."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     _fold(i, t, pos, vel, img, fp, clk)
     return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
 

@@ -149,13 +149,13 @@ def cell_id(cx, cy, cz, ip):
     return (cx * ip[NCY] + cy) * ip[NCZ] + cz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_insert(i, c, head, nxt):
     nxt[i] = head[c]
     head[c] = i
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_remove(i, c, head, nxt):
     p = head[c]
     if p == i:
@@ -204,7 +204,7 @@ def _gap(c, lo, w):
     return max(lo - c, c - (lo + w), 0.0) - CELL_EPS
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
     epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
@@ -309,7 +309,7 @@ def _unlist(i, j, nbr, nn):
             return
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
@@ -413,7 +413,7 @@ def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
     return _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_old):
     """:func:`_link` without shear: the pairs rarely need a wrap and the test is cheap, so the
     candidates are tested one by one as the cells' lists are walked (faster here)."""
@@ -476,7 +476,7 @@ def _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_old):
     """List i (centre built at t) against every centre in the cells (both sides; ``m_old``:
     the length of i's old list, kept in ``scratch``, :func:`_list_ids`), then put i
