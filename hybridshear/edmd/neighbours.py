@@ -116,11 +116,11 @@ def exit_time(px, py, pz, vx, vy, vz, t, fp):
         return t
     b = px * vx + py * vy + pz * vz
     d = math.sqrt(b * b - v2 * c)
-    # the positive root of v² τ² + 2bτ + c = 0 (c < 0), in the form without cancellation,
-    # −c / (b + d) for b > 0, else (d − b) / v²: its numerator and denominator selected, one
-    # division (the sign of b is random)
-    pos = b > 0.0
-    return t + (-c if pos else d - b) / (b + d if pos else v2)
+    # the positive root of v² τ² + 2bτ + c = 0 (c < 0), in the form without cancellation
+    # (both forms computed and one selected: the sign of b is random)
+    ta = -c / (b + d)
+    tb = (d - b) / v2
+    return t + (ta if b > 0.0 else tb)
 
 
 # --------------------------------------------------------------------------------- cells --
