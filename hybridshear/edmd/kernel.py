@@ -20,9 +20,10 @@ changes linearly, c_y and c_z are constant.
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
 (:func:`_event_loop`) runs without Numba's reference counting, with the per-event helpers
-(prediction, collision with its two advances, heap update) inlined into it: as calls of their
-own they passed 13–20 arrays each (several scalars an array) and hid the loop's invariant loads
-from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000).  A prediction computes the roots
+(prediction, collision with its two advances, heap update, list rebuild) inlined into it: as
+calls of their own they passed 13–20 arrays each (several scalars an array) and hid the loop's
+invariant loads from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000; the
+rebuild ×1.04–1.06, :func:`rebuild`).  A prediction computes the roots
 of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
 ``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) at the
 end of every event the rows of the events ahead (:func:`_prefetch_ahead`: the next event's
