@@ -204,7 +204,15 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
         disc = b * b - (vx * vx + vy * vy + vz * vz) * q
         tc = t + max(q, 0.0) / (math.sqrt(max(disc, 0.0)) - b)
         buf[B_TC, k] = INF if (b >= 0.0 or disc <= 0.0) else tc
-    best_t, best_k = _first_min(m, buf)
+    # the first earliest root by selects (where the minimum falls is random: a branch
+    # would mispredict about ln m times)
+    best_t = INF
+    best_k = -1
+    for k in range(m):
+        tk = buf[B_TC, k]
+        lt = tk < best_t
+        best_k = k if lt else best_k
+        best_t = tk if lt else best_t
     best_j = nbr[i, best_k] if best_k >= 0 else -1
     # the shell moves with the flow at its centre's height
     tb = hot[i, HOT_TB]
@@ -226,53 +234,6 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
     if best_j >= 0:
         ev_jc[i] = count[best_j]
     return best_t
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _first_min(m, buf):
-    """The earliest of the m roots ``buf[B_TC, :m]`` and its column, the first of equal ones, by
-    selects (where the minimum falls is random: a branch would mispredict about ln m times).
-    Four running minima, each over every fourth column (so that the selects of one do not
-    wait on the others'), then merged with ties to the first column: the minimum and column
-    of one pass in order.  The row is padded with inf up to a multiple of four (the buffer
-    has room: :func:`pair_buffer`)."""
-    m4 = (m + 3) // 4 * 4
-    for k in range(m, m4):
-        buf[B_TC, k] = INF
-    t0 = INF
-    t1 = INF
-    t2 = INF
-    t3 = INF
-    k0 = -1
-    k1 = -1
-    k2 = -1
-    k3 = -1
-    for k in range(0, m4, 4):
-        a0 = buf[B_TC, k]
-        a1 = buf[B_TC, k + 1]
-        a2 = buf[B_TC, k + 2]
-        a3 = buf[B_TC, k + 3]
-        l0 = a0 < t0
-        l1 = a1 < t1
-        l2 = a2 < t2
-        l3 = a3 < t3
-        k0 = k if l0 else k0
-        k1 = k + 1 if l1 else k1
-        k2 = k + 2 if l2 else k2
-        k3 = k + 3 if l3 else k3
-        t0 = a0 if l0 else t0
-        t1 = a1 if l1 else t1
-        t2 = a2 if l2 else t2
-        t3 = a3 if l3 else t3
-    # (a minimum that saw no finite root is inf at column -1: never taken over a finite one)
-    la = (t1 < t0) | ((t1 == t0) & (k1 < k0))
-    ta = t1 if la else t0
-    ka = k1 if la else k0
-    lb = (t3 < t2) | ((t3 == t2) & (k3 < k2))
-    tb = t3 if lb else t2
-    kb = k3 if lb else k2
-    lc = (tb < ta) | ((tb == ta) & (kb < ka))
-    return (tb if lc else ta), (kb if lc else ka)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
