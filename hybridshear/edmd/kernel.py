@@ -20,9 +20,10 @@ changes linearly, c_y and c_z are constant.
 Speed: the kernels use ``error_model="numpy"`` (a division by zero gives inf/nan, which the status
 checks catch, instead of a test before every division), and the per-event loop
 (:func:`_event_loop`) runs without Numba's reference counting, with the per-event helpers
-(prediction, collision with its two advances, heap update) inlined into it: as calls of their
-own they passed 13–20 arrays each (several scalars an array) and hid the loop's invariant loads
-from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000).  A prediction computes the roots
+(prediction, collision with its two advances, heap update, list rebuild) inlined into it: as
+calls of their own they passed 13–20 arrays each (several scalars an array) and hid the loop's
+invariant loads from the optimiser (about ×1.2 at N = 500 and 4000, ×1.15 at 32 000; the
+rebuild ×1.04–1.06, :func:`rebuild`).  A prediction computes the roots
 of all its partners in one vectorised loop over a small work buffer (:func:`pair_buffer`).  From
 ``PREFETCH_MIN_N`` particles on, the loop prefetches (:mod:`hybridshear.edmd.prefetch`) at the
 end of every event the rows of the events ahead (:func:`_prefetch_ahead`: the next event's
@@ -235,7 +236,7 @@ def _predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, buf,
     return best_t
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _fold(i, t, pos, vel, img, fp, clk):
     """Bring particle i (its state at time t = tp[i]) back into the primary box."""
     ly = fp[LY]
@@ -258,12 +259,14 @@ def _fold(i, t, pos, vel, img, fp, clk):
             img[i, a] += int(f)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn, acc, prof,
             cnt, fp, ip, clk, scratch, lbuf):
     """Particle i left its shell or its list expired: bring it to t, fold it into the box, give
-    it a new shell and list.  Returns False when a list is full."""
-    advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
+    it a new shell and list.  Returns False when a list is full.  Inlined into the event loop
+    with the whole list rebuild (as calls, each passing a dozen arrays or more, they cost 4-6 %
+    of the run time: 1.036x elastic at N = 4000, 1.06x sheared φ 0.41 at N = 500)."""
+    _advance(i, t, pos, vel, omg, tp, tacc, nonaff, acc, prof, fp, ip)
     _fold(i, t, pos, vel, img, fp, clk)
     return NB.relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf)
 

@@ -149,13 +149,13 @@ def cell_id(cx, cy, cz, ip):
     return (cx * ip[NCY] + cy) * ip[NCZ] + cz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_insert(i, c, head, nxt):
     nxt[i] = head[c]
     head[c] = i
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cell_remove(i, c, head, nxt):
     p = head[c]
     if p == i:
@@ -204,7 +204,7 @@ def _gap(c, lo, w):
     return max(lo - c, c - (lo + w), 0.0) - CELL_EPS
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def candidate_cells(x, c1, c2, t, fp, ip, clk, out):
     """Ids of the distinct cells that can hold a listed partner, at time t, of a centre with
     epoch x ``x``, height c1 and depth c2; returns how many were written to ``out`` (room for
@@ -309,7 +309,7 @@ def _unlist(i, j, nbr, nn):
             return
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def relist(i, t, pos, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf):
     """Give particle i (its state at time t, folded into the box) a new shell centred on its
     position and a new list; the pairs are updated on both sides.  Returns False when a list is
@@ -402,7 +402,7 @@ def _test_chunk(m, buf, delta, fp):
 @njit(cache=True, error_model="numpy", inline="always")
 def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
     """Enter the pairs of i with the listed candidates of the chunk (in the order gathered)
-    (:func:`_list_pair`); False when a list was full."""
+    (:func:`_list_ids`); False when a list was full."""
     # the listed ids moved to the front of ``ids`` without branches (which candidates are
     # listed is random), then entered
     w = 0
@@ -414,29 +414,6 @@ def _list_chunk(i, m, ids, buf, nbr, nn, cnt, old, keep, m_old):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _list_pair(i, j, nbr, nn, cnt, old, keep, m_old):
-    """Enter the pair i, j in i's list and, unless j is one of i's ``m_old`` old partners
-    ``old`` (then flagged in ``keep``: j's list still holds i), in j's; False when a list is
-    full."""
-    kmax = nbr.shape[1]
-    q = -1
-    for k in range(m_old):  # (without a branch: where j is found is random)
-        q = k if old[k] == j else q
-    if nn[i] >= kmax or (q < 0 and nn[j] >= kmax):
-        return False
-    nbr[i, nn[i]] = j
-    nn[i] += 1
-    if q >= 0:
-        keep[q] = 1
-        return True
-    nbr[j, nn[j]] = i
-    nn[j] += 1
-    if nn[j] > cnt[C_NNMAX]:
-        cnt[C_NNMAX] = nn[j]
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_old):
     """:func:`_link` without shear: the pairs rarely need a wrap and the test is cheap, so the
     candidates are tested one by one as the cells' lists are walked (faster here)."""
@@ -448,31 +425,61 @@ def _link_plain(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, m_
     nc = candidate_cells(xe, c1, c2, t, fp, ip, clk, scratch)
     if ctr.shape[0] >= PREFETCH_LINK_MIN_N:
         _prefetch_cells(nc, scratch, head, nxt, ctr, tb, False)
-    _, old, keep = _scratch_parts(scratch, nbr.shape[1])
+    ids, old, keep = _scratch_parts(scratch, nbr.shape[1])
     ok = True
+    w = 0
     for q in range(nc):
         j = head[scratch[q]]
         while j >= 0:
-            if j != i and listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
-                                 delta, fp):
-                ok &= _list_pair(i, j, nbr, nn, cnt, old, keep, m_old)
+            # (the listed ids kept without a branch: which candidates are listed is random)
+            ids[w] = j
+            w += (j != i) & listed(c0, c1, c2, np.float64(ctr[j, 0]), ctr[j, 1], ctr[j, 2],
+                                   delta, fp)
+            if w == LINK_CHUNK:
+                ok &= _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
+                w = 0
             j = nxt[j]
+    ok &= _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old)
     return _link_end(i, xe, c1, c2, ok, head, nxt, nn, cnt, fp, ip)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _list_ids(i, w, ids, nbr, nn, cnt, old, keep, m_old):
-    """Enter the pairs of i with ``ids[:w]`` in that order; False when a list was full."""
+    """Enter the pairs of i with ``ids[:w]`` in that order: j in i's list and, unless j is one
+    of i's ``m_old`` old partners ``old`` (then flagged in ``keep``: j's list still holds i), i
+    in j's.  False when a list was full (that pair is skipped, the rest entered).
+
+    One flat loop (as a loop over an inlined per-pair helper it cost about three times as
+    much)."""
+    kmax = nbr.shape[1]
     ok = True
+    ni = nn[i]
     for k in range(w):
-        ok &= _list_pair(i, ids[k], nbr, nn, cnt, old, keep, m_old)
+        j = ids[k]
+        q = -1
+        for p in range(m_old):  # (without a branch: where j is found is random)
+            q = p if old[p] == j else q
+        if ni >= kmax or (q < 0 and nn[j] >= kmax):
+            ok = False
+            continue
+        nbr[i, ni] = j
+        ni += 1
+        if q >= 0:
+            keep[q] = 1
+        else:
+            nj = nn[j]
+            nbr[j, nj] = i
+            nn[j] = nj + 1
+            if nj + 1 > cnt[C_NNMAX]:
+                cnt[C_NNMAX] = nj + 1
+    nn[i] = ni
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _link(i, t, ctr, head, nxt, nbr, nn, tb, cnt, fp, ip, clk, scratch, lbuf, m_old):
     """List i (centre built at t) against every centre in the cells (both sides; ``m_old``:
-    the length of i's old list, kept in ``scratch``, :func:`_list_pair`), then put i
+    the length of i's old list, kept in ``scratch``, :func:`_list_ids`), then put i
     in its cell (under shear; :func:`_link_plain` without).  The candidates are gathered
     ``LINK_CHUNK`` at a time (walking the cells' lists), tested in one loop and entered in the
     order found (:func:`_test_chunk`: many pairs need a wrap, which costs mispredicted branches
