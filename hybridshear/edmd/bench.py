@@ -117,13 +117,14 @@ PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collisio
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
-                      pbuf, heap, hkey, hpos, cyc):
+                      pbuf, E, bucketed, cyc):
     """Predict ``i``'s next event and update its heap slot, the two timed from ``start`` into
     the prediction and heap phases of ``cyc``; returns the counter after both."""
     key = K.predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
     b = _cycles()
     cyc[1] += b - start
-    heap_update(heap, hkey, hpos, i, key)
+    K._reschedule(i, key, bucketed, E.heap, E.hkey, E.hpos, E.qt, E.qnx, E.qpv, E.wh, E.bh,
+                  E.qs, E.qf)
     c = _cycles()
     cyc[2] += c - b
     return c
@@ -146,11 +147,12 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     far = hot.shape[0] >= K.PREFETCH_MIN_N
     ahead = hot.shape[0] >= K.PREFETCH_AHEAD_MIN_N
+    bucketed = E.bh.shape[0] > 0
+    qt, qnx, wh, qs = E.qt, E.qnx, E.wh, E.qs
     start = _cycles()
     for _ in range(max_events):
         a = _cycles()
-        i = heap[0]
-        t = hkey[0]
+        i, t = K._top(heap, hkey, qt, wh, bucketed)
         if not (t < K.INF):
             cnt[L.C_STATUS] = L.ST_NAN
             return K.LOOP_STOP
@@ -164,10 +166,11 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                 b = _cycles()
                 cyc[0] += b - a
                 d = _timed_reschedule(i, t, b, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
-                                      fp, clk, pbuf, heap, hkey, hpos, cyc)
+                                      fp, clk, pbuf, E, bucketed, cyc)
                 if far:
                     K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count,
-                                      ctr, nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                                      ctr, nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead,
+                                      bucketed, qt, qnx, wh, qs)
                 cyc[5] += _cycles() - d
                 continue
             b = _cycles()
@@ -177,7 +180,7 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
                     K._prefetch_partners(i, hot, nbr, nn)
                 K._prefetch_partners(j, hot, nbr, nn)
                 if ahead:
-                    K._prefetch_slot(j, heap, hkey, hpos)
+                    K._prefetch_slot(j, heap, hkey, hpos, bucketed, qnx)
             c = _cycles()
             cyc[5] += c - b
             K._collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
@@ -185,9 +188,9 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             d = _cycles()
             cyc[3] += d - c
             f = _timed_reschedule(i, t, d, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
-                                  fp, clk, pbuf, heap, hkey, hpos, cyc)
+                                  fp, clk, pbuf, E, bucketed, cyc)
             _timed_reschedule(j, t, f, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
-                              fp, clk, pbuf, heap, hkey, hpos, cyc)
+                              fp, clk, pbuf, E, bucketed, cyc)
             if cnt[L.C_STATUS] != 0:
                 return K.LOOP_STOP
         else:
@@ -200,11 +203,12 @@ def _timed_loop(max_events, P, C, E, T, Q, cyc, scratch, pbuf):
             c = _cycles()
             cyc[4] += c - b
             _timed_reschedule(i, t, c, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count,
-                              fp, clk, pbuf, heap, hkey, hpos, cyc)
+                              fp, clk, pbuf, E, bucketed, cyc)
         h = _cycles()
         if far:
             K._prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
-                              nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                              nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead, bucketed, qt, qnx, wh,
+                              qs)
         cyc[5] += _cycles() - h
         if t > fp[L.REBASE]:
             cyc[len(PHASES)] += _cycles() - start
@@ -318,8 +322,7 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     kp, kc, ke, kt, kq = fresh()
     t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch, lbuf)
     t_reb /= n
-    key = np.empty(n)
-    key[sim.s["heap"]] = sim.s["hkey"]  # the particles' event times
+    key = sim.event_times()
     heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
     finite = key[np.isfinite(key)]
     scale = float(np.mean(finite - finite.min())) * 2.0 if finite.size else 1.0

@@ -39,6 +39,7 @@ from numba import njit
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd import neighbours as NB
+from hybridshear.edmd.buckets import bq_build, bq_step, bq_update
 from hybridshear.edmd.calendar import ARITY, heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
@@ -538,7 +539,7 @@ def _rebase(P, C, E, Q):
     """Shift all times so that now is 0, fold δ back into [0, L_x) (separations are taken to
     the nearest image) and put the centres in the cells of the new epoch."""
     pos, tp, tb, tacc, tlast = P.pos, P.tp, P.tb, P.tacc, P.tlast
-    hkey = E.hkey
+    hkey, qt = E.hkey, E.qt
     fp, ip, clk = Q.fp, Q.ip, Q.clk
     t0 = clk[T_NOW]
     n = pos.shape[0]
@@ -547,7 +548,11 @@ def _rebase(P, C, E, Q):
         tb[i] -= t0
         tacc[i] -= t0
         tlast[i] -= t0
-        hkey[i] -= t0  # (the heap's keys are the events' times)
+    # (the heap's keys are the events' times; a bucket queue is refilled by :func:`resort`)
+    for s in range(hkey.shape[0]):
+        hkey[s] -= t0
+    for i in range(qt.shape[0]):
+        qt[i] -= t0
     d = LE.offset(t0, fp, clk)
     lx = fp[LX]
     clk[DELTA0] = d - lx * math.floor(d / lx)
@@ -568,7 +573,17 @@ def predict_all(t, P, C, E, Q):
     for i in range(pos.shape[0]):
         key[i] = predict(i, t, P.hot, C.ctr, C.nbr, C.nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                          pbuf)
-    heap_build_order(E.heap, E.hkey, E.hpos, key, original_order(P.label))
+    build_queue(t, key, P, E)
+
+
+@njit(cache=True, error_model="numpy")
+def build_queue(t, key, P, E):
+    """Fill the queue in use (the heap, or the bucket queue when ``E.bh`` is not empty) with
+    the event times ``key`` from time t, as if the particles were in their original order."""
+    if E.bh.shape[0] > 0:
+        bq_build(t, key, original_order(P.label), E.qt, E.qnx, E.qpv, E.wh, E.bh, E.qs, E.qf)
+    else:
+        heap_build_order(E.heap, E.hkey, E.hpos, key, original_order(P.label))
 
 
 # ------------------------------------------------------------------------ spatial order --
@@ -624,7 +639,8 @@ def resort(P, C, E, Q):
 
     A pure relabelling: the heap keeps its shape and every cell list and neighbour list its
     order, so the events and their order are unchanged; ``P.label`` keeps each particle's
-    original number.
+    original number.  A bucket queue is refilled (:func:`build_queue`, from now: after a
+    rebase the buckets' edges moved).
     """
     n = P.pos.shape[0]
     head, nxt = C.head, C.nxt
@@ -663,6 +679,9 @@ def resort(P, C, E, Q):
     _permute(E.ev_jc, perm)
     _permute(E.hpos, perm)
     _remap(E.heap, inv)
+    if E.bh.shape[0] > 0:
+        _permute(E.qt, perm)
+        build_queue(Q.clk[T_NOW], E.qt.copy(), P, E)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -673,9 +692,13 @@ def _prefetch_partners(i, hot, nbr, nn):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_slot(j, heap, hkey, hpos):
+def _prefetch_slot(j, heap, hkey, hpos, bucketed, qnx):
     """Prefetch the heap around particle j's slot (its parent's and grandparent's keys, its
-    children's keys and particles), which its re-keying reads after the collision."""
+    children's keys and particles), which its re-keying reads after the collision; in a
+    bucket queue j's record (time and link)."""
+    if bucketed:
+        prefetch(qnx, j, 0)
+        return
     s = hpos[j]
     p = (s - 1) // ARITY
     prefetch(hkey, p, 0)
@@ -713,27 +736,43 @@ def _prefetch_row(p, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_k
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, nn,
-                    ev_kind, ev_j, ev_jc, hpos, ip, ahead):
+                    ev_kind, ev_j, ev_jc, hpos, ip, ahead, bucketed, qt, qnx, wh, qs):
     """Prefetch the rows of the events ahead while the heap is fresh: of the particle whose
     event comes after the next (the earliest child of the root; usually right), and of the
     partner of the next event (whose own rows were prefetched one event ago) and, with
     ``ahead``, the hot rows of the next event's list, or, when the next event rebuilds a list,
     the lists and rows of the neighbours it leaves.  The particles
     of successive events are scattered over the box: this way their cache misses overlap with
-    an event's work instead of each stalling the event that needs them."""
-    n = heap.shape[0]
-    m = 1
-    km = hkey[1]
-    for q in range(2, min(ARITY + 1, n)):
-        if hkey[q] < km:
-            km = hkey[q]
-            m = q
-    _prefetch_row(heap[m], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind,
-                  ev_j, ev_jc, hpos, ip)
-    a = heap[0]
+    an event's work instead of each stalling the event that needs them.  (A bucket queue: the
+    same from its window, the particles' records in place of the heap slots, and one step of
+    its prefetch cursor, :func:`~hybridshear.edmd.buckets.bq_step`.)"""
+    if bucketed:
+        bq_step(qnx, qs)
+        m = wh[1]
+        km = qt[m]
+        for q in range(2, min(ARITY + 1, qs[1])):
+            kq = qt[wh[q]]
+            if kq < km:
+                km = kq
+                m = wh[q]
+        a = wh[0]
+        qrow = qnx
+    else:
+        n = heap.shape[0]
+        m = 1
+        km = hkey[1]
+        for q in range(2, min(ARITY + 1, n)):
+            if hkey[q] < km:
+                km = hkey[q]
+                m = q
+        m = heap[m]
+        a = heap[0]
+        qrow = hpos
+    _prefetch_row(m, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr, ev_kind,
+                  ev_j, ev_jc, qrow, ip)
     if ev_kind[a] == EV_COLLISION:
         _prefetch_row(ev_j[a], hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
-                      ev_kind, ev_j, ev_jc, hpos, ip)
+                      ev_kind, ev_j, ev_jc, qrow, ip)
         if ahead:
             # a predicts again after its event, valid or not: its partners' hot rows now, a
             # whole event before they are read (a's list was prefetched one event ago)
@@ -747,6 +786,25 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr
             prefetch(nn, p, 0)  # (its warm row)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _top(heap, hkey, qt, wh, bucketed):
+    """The particle of the earliest event and its time: the heap's root, or the bucket
+    queue's window's (:mod:`hybridshear.edmd.buckets`)."""
+    if bucketed:
+        i = wh[0]
+        return i, qt[i]
+    return heap[0], hkey[0]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reschedule(i, t, bucketed, heap, hkey, hpos, qt, qnx, qpv, wh, bh, qs, qf):
+    """Give particle i the event time t in the queue in use."""
+    if bucketed:
+        bq_update(i, t, qt, qnx, qpv, wh, bh, qs, qf)
+    else:
+        heap_update(heap, hkey, hpos, i, t)
+
+
 #: why :func:`_event_loop` returned: a stop condition, a list overflowed (every list is to be
 #: rebuilt with smaller shells), the clock is due to be rebased
 LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
@@ -755,7 +813,8 @@ LOOP_STOP, LOOP_LISTFULL, LOOP_REBASE = 0, 1, 2
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, tacc, nonaff, tlast,
                 rapid, count, img, ctr, head, nxt, nbr, nn, ev_kind, ev_j, ev_jc, heap, hkey,
-                hpos, acc, prof, cnt, diag, fp, ip, clk, scratch, pbuf):
+                hpos, qt, qnx, qpv, wh, bh, qs, qf, acc, prof, cnt, diag, fp, ip, clk, scratch,
+                pbuf):
     """The per-event loop of :func:`run_events`, up to its stop conditions or to the first event
     that needs the whole state (a full list, a rebase).
 
@@ -764,9 +823,9 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
     atomic increments took a fifth of the run time."""
     far = hot.shape[0] >= PREFETCH_MIN_N
     ahead = hot.shape[0] >= PREFETCH_AHEAD_MIN_N
+    bucketed = bh.shape[0] > 0
     while cnt[C_COLL] < max_coll and cnt[C_EVENTS] < max_events:
-        i = heap[0]
-        t = hkey[0]  # i's event time
+        i, t = _top(heap, hkey, qt, wh, bucketed)  # (t: i's event time)
         if t + clk[T_OFFSET] > t_stop_abs:
             clk[T_NOW] = t_stop_abs - clk[T_OFFSET]
             return LOOP_STOP
@@ -781,11 +840,13 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
             j = ev_j[i]
             if count[j] != ev_jc[i]:
                 cnt[C_INVALID] += 1
-                heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
-                                                         ev_jc, count, fp, clk, pbuf))
+                _reschedule(i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp,
+                                       clk, pbuf), bucketed, heap, hkey, hpos, qt, qnx, qpv, wh,
+                            bh, qs, qf)
                 if far:
                     _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr,
-                                    nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                                    nbr, nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead, bucketed, qt,
+                                    qnx, wh, qs)
                 continue
             if far:
                 # start loading the partners' hot rows (read by the two predictions after the
@@ -795,26 +856,27 @@ def _event_loop(max_coll, t_stop_abs, max_events, pos, vel, omg, hot, tp, tb, ta
                     _prefetch_partners(i, hot, nbr, nn)
                 _prefetch_partners(j, hot, nbr, nn)
                 if ahead:
-                    _prefetch_slot(j, heap, hkey, hpos)
+                    _prefetch_slot(j, heap, hkey, hpos, bucketed, qnx)
             _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc, prof,
                      cnt, diag, fp, ip, clk)
-            heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
-                                                     ev_jc, count, fp, clk, pbuf))
-            heap_update(heap, hkey, hpos, j, predict(j, t, hot, ctr, nbr, nn, ev_kind, ev_j,
-                                                     ev_jc, count, fp, clk, pbuf))
+            _reschedule(i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
+                                   pbuf), bucketed, heap, hkey, hpos, qt, qnx, qpv, wh, bh, qs, qf)
+            _reschedule(j, predict(j, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
+                                   pbuf), bucketed, heap, hkey, hpos, qt, qnx, qpv, wh, bh, qs, qf)
             if cnt[C_STATUS] != 0:
                 return LOOP_STOP
         else:
             cnt[C_HORIZON if kind == EV_HORIZON else C_CELL] += 1
             if rebuild(i, t, pos, vel, omg, tp, tb, tacc, nonaff, img, ctr, head, nxt, nbr, nn,
                        acc, prof, cnt, fp, ip, clk, scratch, pbuf):
-                heap_update(heap, hkey, hpos, i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j,
-                                                         ev_jc, count, fp, clk, pbuf))
+                _reschedule(i, predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp,
+                                       clk, pbuf), bucketed, heap, hkey, hpos, qt, qnx, qpv, wh,
+                            bh, qs, qf)
             else:
                 return LOOP_LISTFULL
         if far:
             _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr, nbr,
-                            nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead)
+                            nn, ev_kind, ev_j, ev_jc, hpos, ip, ahead, bucketed, qt, qnx, wh, qs)
         if t > fp[REBASE]:
             return LOOP_REBASE
     return LOOP_STOP
@@ -835,7 +897,8 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
         why = _event_loop(max_coll, t_stop_abs, max_events, P.pos, P.vel, P.omg, P.hot, P.tp,
                           P.tb, P.tacc, P.nonaff, P.tlast, P.rapid, P.count, P.img, C.ctr, C.head,
                           C.nxt, C.nbr, C.nn, E.ev_kind, E.ev_j, E.ev_jc, E.heap, E.hkey,
-                          E.hpos, T.acc, T.prof, cnt, T.diag, fp, Q.ip, clk, scratch, pbuf)
+                          E.hpos, E.qt, E.qnx, E.qpv, E.wh, E.bh, E.qs, E.qf, T.acc, T.prof, cnt,
+                          T.diag, fp, Q.ip, clk, scratch, pbuf)
         if why == LOOP_STOP:
             break
         t = clk[T_NOW]

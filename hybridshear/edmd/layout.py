@@ -74,7 +74,8 @@ def hot_views(s: dict) -> None:
 #: the state is five times the last-level cache)
 WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
         ("count", "i4", 40, 0), ("rapid", "i4", 44, 0), ("ev_j", "i4", 48, 0),
-        ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0))
+        ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0),
+        ("qpv", "i4", 60, 0))
 #: the ``centre`` rows (16 bytes, four to a line): shell centre and the next particle of its
 #: cell's list, which a list rebuild reads together for every candidate of the cells it scans
 CENTRE = (("ctr", "f4", 0, 3), ("nxt", "i4", 12, 0))
@@ -109,9 +110,25 @@ def row_views(s: dict, n: int) -> None:
             s[name] = v if cols else v[:, 0]
 
 
+def queue_rows(n: int):
+    """Zeroed (n, 4) int32 rows of the bucket queue, 16 bytes each, four to a cache line."""
+    import numpy as np
+    return _aligned_rows(n, 4, np.int32)
+
+
+def queue_views(s: dict) -> None:
+    """Set ``qt``, ``qnx``, ``wh`` of the state dict to views of its ``qrec`` rows (16 bytes a
+    particle: event time, link, and the window heap's particle of the slot of that number)."""
+    r = s["qrec"]
+    s["qt"] = r.view("f8")[:, 0]
+    s["qnx"] = r[:, 2]
+    s["wh"] = r[:, 3]
+
+
 def relayout(s: dict) -> None:
-    """Copy the hot and row fields of the state dict ``s`` (arrays of any layout, e.g. read
-    from a checkpoint or copied) into fresh aligned rows, in place of the arrays."""
+    """Copy the hot and row fields and the queue rows of the state dict ``s`` (arrays of any
+    layout, e.g. read from a checkpoint or copied) into fresh aligned rows, in place of the
+    arrays."""
     n = s["hot"].shape[0]
     hot = hot_array(n)
     hot[:] = s["hot"]
@@ -121,6 +138,11 @@ def relayout(s: dict) -> None:
     row_views(s, n)
     for k in ROW_NAMES:
         s[k][...] = old[k]
+    if "qrec" in s:
+        q = queue_rows(s["qrec"].shape[0])
+        q[:] = s["qrec"]
+        s["qrec"] = q
+        queue_views(s)
 
 
 def state_nbytes(s: dict, names) -> int:
@@ -146,10 +168,13 @@ Particles = namedtuple("Particles",
 #: singly linked lists), the lists (n, K) and their lengths (``ctr`` and ``nxt`` views of the
 #: centre rows, ``nn`` of the warm rows)
 Cells = namedtuple("Cells", "ctr head nxt nbr nn")
-#: one scheduled event per particle (kind, partner, partner's counter) and the heap (particle
-#: and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`); the key of
-#: particle i's slot, ``hkey[hpos[i]]``, is the time of its event
-Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos")
+#: one scheduled event per particle (kind, partner, partner's counter) and its queue: the heap
+#: (particle and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`;
+#: the key of particle i's slot, ``hkey[hpos[i]]``, is the time of its event) or, from
+#: ``BUCKET_MIN_N`` particles on, the bucket queue (:mod:`hybridshear.edmd.buckets`: ``qt``,
+#: ``qnx``, ``wh`` views of the ``qrec`` rows, ``qpv`` of the warm rows); the queue not in use
+#: has empty arrays
+Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos qt qnx qpv wh bh qs qf")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")
 #: float and integer parameters, clock

@@ -20,6 +20,7 @@ from hybridshear.collide import GUARD_CODES
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import operations as ops
+from hybridshear.edmd import buckets as BQ
 from hybridshear.edmd.calendar import heap_arrays, heap_build_order
 from hybridshear.edmd.lattice import box_length, fcc_positions, initial_velocities
 from hybridshear.edmd.observables import block_values, combine_blocks, profiles
@@ -50,7 +51,12 @@ RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
          "ctr", "head", "nxt", "nbr", "nn", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
-         "hpos", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+         "hpos", "qrec", "qpv", "bh", "qs", "qf", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+#: the arrays of the bucket queue (absent from checkpoints of earlier versions)
+QUEUE = ("qrec", "qpv", "bh", "qs", "qf")
+#: from this many particles on the events are kept in the bucket queue
+#: (:mod:`hybridshear.edmd.buckets`) instead of the 4-ary heap (:mod:`hybridshear.edmd.calendar`)
+BUCKET_MIN_N = 65536
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
@@ -75,6 +81,41 @@ LIST_STRAIN = 0.5
 REBASE_TIME = 0.25
 
 
+def _queue_arrays(s: dict, n: int) -> None:
+    """Fresh arrays of the event queue of n particles into the state dict: the 4-ary heap
+    below ``BUCKET_MIN_N``, the bucket queue from it on (the other's arrays empty)."""
+    bucketed = n >= BUCKET_MIN_N
+    m = 0 if bucketed else n
+    s["heap"], s["hkey"] = heap_arrays(m)  # (cache-line aligned)
+    s["hkey"][:] = np.inf
+    s["hpos"] = np.zeros(m, dtype=np.int32)
+    s["qrec"] = L.queue_rows(n if bucketed else 0)
+    L.queue_views(s)
+    s["qt"][:] = np.inf
+    s["bh"] = np.full(BQ.bucket_count(n) + 1 if bucketed else 0, -1, dtype=np.int32)
+    s["qs"] = np.zeros(BQ.N_QS, dtype=np.int64)
+    s["qf"] = np.zeros(BQ.N_QF)
+
+
+def _queue_from_heap(arrays: dict, fresh: dict) -> np.ndarray | None:
+    """Complete, in place, the arrays of a checkpoint of a version before the bucket queue
+    (``QUEUE`` absent) from ``fresh`` (a new state of the scene); returns the event times of
+    its heap when this version keeps them in the bucket queue (to be filed into it after
+    loading), else None (its heap is kept)."""
+    for k in QUEUE:
+        arrays[k] = fresh[k].copy()
+    if fresh["bh"].shape[0] == 0:
+        return None
+    try:
+        ev_t = np.full(fresh["qt"].shape[0], np.inf)
+        ev_t[np.asarray(arrays["heap"], dtype=np.int64)] = np.asarray(arrays["hkey"], float)
+    except (KeyError, ValueError, IndexError, TypeError) as exc:
+        raise CheckpointError(f"checkpoint: heap unreadable ({exc})") from None
+    for k in ("heap", "hkey", "hpos"):
+        arrays[k] = fresh[k].copy()
+    return ev_t
+
+
 class MemoryRefused(SceneError):
     """The scene needs more memory than the machine has available."""
 
@@ -83,7 +124,8 @@ class MemoryRefused(SceneError):
 #: list build time: 8 float64), the warm row (nonaff, tlast, tacc, count, rapid, ev_j, ev_jc,
 #: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), the centre row (ctr
 #: n×3 float32, nxt int32), omg (n×3 float64), hkey (8 bytes), img (n×3 int32), label, heap,
-#: hpos (int32), the neighbour list (LIST_ROOM int32)
+#: hpos (int32), the neighbour list (LIST_ROOM int32); the bucket queue's rows (16 bytes) in place
+#: of hkey, heap and hpos (and its bucket heads, 4 bytes a bucket, not counted here)
 STATE_BYTES_PER_PARTICLE = 64 + sum(width for _, _, width in L.ROWS) + 24 + 8 + 12 + 3 * 4 + 4 * LIST_ROOM
 
 
@@ -405,9 +447,7 @@ class Simulation:
         s["nbr"] = np.zeros((n, LIST_ROOM), dtype=np.int32)
         s["ev_kind"][:] = L.EV_NONE
         s["ev_j"][:] = -1
-        s["heap"], s["hkey"] = heap_arrays(n)  # (cache-line aligned)
-        s["hkey"][:] = np.inf
-        s["hpos"] = np.zeros(n, dtype=np.int32)
+        _queue_arrays(s, n)
         s["acc"] = np.zeros(L.N_ACC)
         s["prof"] = np.zeros((PROFILE_BINS, L.N_PROF))
         s["cnt"] = np.zeros(L.N_CNT, dtype=np.int64)
@@ -470,6 +510,14 @@ class Simulation:
     def kstate(self) -> tuple:
         """The kernel containers (Particles, Cells, Events, Tally, Params) over the state arrays."""
         return L.pack(self.s)
+
+    def event_times(self) -> np.ndarray:
+        """The time of every particle's scheduled event (relative, by current index)."""
+        if self.s["bh"].shape[0] > 0:
+            return self.s["qt"].copy()
+        key = np.empty(self.s["hot"].shape[0])
+        key[self.s["heap"]] = self.s["hkey"]
+        return key
 
     def _predict_all(self) -> None:
         p, c, e, _, q = self.kstate
@@ -1024,15 +1072,21 @@ class Simulation:
             except (TypeError, ValueError) as exc:
                 raise CheckpointError(f"checkpoint {path}: ev_t unreadable ({exc})") from None
             arrays["hkey"] = np.full(np.shape(ev_t), np.inf)
-        missing = [k for k in STATE if k not in arrays]
+        old_queue = not cell_engine and "qrec" not in arrays
+        missing = [k for k in STATE if k not in arrays and not (old_queue and k in QUEUE)]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
-        self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
-        if self.s["hot"].shape != (saved.n_particles, L.N_HOT) or self.s["hot"].dtype != float:
+        shell = _checkpoint_shell({k: np.asarray(arrays[k]) for k in ("fp", "ip", "hot")},
+                                 self.box, path)
+        if np.shape(arrays["hot"]) != (saved.n_particles, L.N_HOT):
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
-        ref = cls(saved, shell_radius=_checkpoint_shell(self.s, self.box, path))
+        ref = cls(saved, shell_radius=shell)
+        queue_t = _queue_from_heap(arrays, ref.s) if old_queue else None
+        self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
+        if self.s["hot"].dtype != float:
+            raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
         if not np.array_equal(self.box, ref.box):
             raise CheckpointError(f"checkpoint {path}: box {self.box.tolist()} does not match the "
                                   f"scene (edge {float(ref.box[0])!r})")
@@ -1066,7 +1120,7 @@ class Simulation:
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"checkpoint {path}: incomplete ({type(exc).__name__}: {exc})"
                                   ) from None
-        heap, hkey = heap_arrays(saved.n_particles)  # aligned as a fresh state's
+        heap, hkey = heap_arrays(self.s["heap"].shape[0])  # aligned as a fresh state's
         heap[:] = self.s["heap"]
         hkey[:] = self.s["hkey"]
         self.s["heap"], self.s["hkey"] = heap, hkey
@@ -1086,6 +1140,9 @@ class Simulation:
                 raise CheckpointError(f"checkpoint {path}: array 'ev_t' is float{ev_t.shape}, "
                                       f"this version needs float{e['hkey'].shape}")
             heap_build_order(e["heap"], e["hkey"], e["hpos"], ev_t, K.original_order(e["label"]))
+        if queue_t is not None:  # a heap of an earlier version: its events filed into buckets
+            kp, _, ke, _, _ = self.kstate
+            K.build_queue(self.s["clk"][L.T_NOW], queue_t, kp, ke)
         self.status = "ok"
         self.reason = None
         outputs = header.get("outputs")
