@@ -677,9 +677,10 @@ def resort(P, C, E, Q):
     _permute(E.ev_j, perm)
     _remap(E.ev_j, inv)
     _permute(E.ev_jc, perm)
-    _permute(E.hpos, perm)
-    _remap(E.heap, inv)
-    if E.bh.shape[0] > 0:
+    if E.bh.shape[0] == 0:
+        _permute(E.hpos, perm)
+        _remap(E.heap, inv)
+    else:
         _permute(E.qt, perm)
         build_queue(Q.clk[T_NOW], E.qt.copy(), P, E)
 
