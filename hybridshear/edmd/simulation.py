@@ -97,20 +97,25 @@ def _queue_arrays(s: dict, n: int) -> None:
     s["qf"] = np.zeros(BQ.N_QF)
 
 
-def _queue_from_heap(arrays: dict, fresh: dict) -> np.ndarray | None:
+def _queue_from_heap(arrays: dict, fresh: dict, ev_t: np.ndarray | None,
+                     path) -> np.ndarray | None:
     """Complete, in place, the arrays of a checkpoint of a version before the bucket queue
     (``QUEUE`` absent) from ``fresh`` (a new state of the scene); returns the event times of
-    its heap when this version keeps them in the bucket queue (to be filed into it after
-    loading), else None (its heap is kept)."""
+    its heap (or ``ev_t``, those of a binary heap's checkpoint) when this version keeps them in
+    the bucket queue (to be filed into it after loading), else None (its heap is kept)."""
     for k in QUEUE:
         arrays[k] = fresh[k].copy()
     if fresh["bh"].shape[0] == 0:
         return None
+    n = fresh["qt"].shape[0]
     try:
-        ev_t = np.full(fresh["qt"].shape[0], np.inf)
-        ev_t[np.asarray(arrays["heap"], dtype=np.int64)] = np.asarray(arrays["hkey"], float)
+        if ev_t is None:
+            ev_t = np.full(n, np.inf)
+            ev_t[np.asarray(arrays["heap"], dtype=np.int64)] = np.asarray(arrays["hkey"], float)
+        if ev_t.shape != (n,):
+            raise ValueError(f"{ev_t.shape[0]} event times for {n} particles")
     except (KeyError, ValueError, IndexError, TypeError) as exc:
-        raise CheckpointError(f"checkpoint: heap unreadable ({exc})") from None
+        raise CheckpointError(f"checkpoint {path}: heap unreadable ({exc})") from None
     for k in ("heap", "hkey", "hpos"):
         arrays[k] = fresh[k].copy()
     return ev_t
@@ -1083,7 +1088,8 @@ class Simulation:
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
         ref = cls(saved, shell_radius=shell)
-        queue_t = _queue_from_heap(arrays, ref.s) if old_queue else None
+        queue_t = _queue_from_heap(arrays, ref.s, ev_t if old_heap else None, path) \
+            if old_queue else None
         self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
         if self.s["hot"].dtype != float:
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
@@ -1134,7 +1140,7 @@ class Simulation:
                 raise CheckpointError(f"checkpoint {path}: the neighbour lists cannot hold "
                                       "this state")
             self._predict_all()
-        elif old_heap:
+        elif old_heap and queue_t is None:
             e = self.s
             if ev_t.shape != e["hkey"].shape:
                 raise CheckpointError(f"checkpoint {path}: array 'ev_t' is float{ev_t.shape}, "

@@ -1,0 +1,167 @@
+"""The bucket event queue (hybridshear.edmd.buckets): exact order against a sorted reference,
+and the engine with it: the same trajectory as with the heap, checkpoints resuming exactly."""
+import numpy as np
+import pytest
+
+from hybridshear.edmd import Simulation
+from hybridshear.edmd import buckets as B
+from hybridshear.edmd import simulation as S
+from hybridshear.scene import Scene
+
+
+def _queue(key, now=0.0):
+    n = key.shape[0]
+    a = B.bq_arrays(n)
+    args = (a["qt"], a["qnx"], a["qpv"], a["wh"], a["bh"], a["qs"], a["qf"])
+    B.bq_build(now, key, np.arange(n), *args)
+    return args
+
+
+def _top(args):
+    qt, wh = args[0], args[3]
+    return int(wh[0]), float(qt[wh[0]])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_queue_hands_out_the_earliest_event_under_random_updates(seed):
+    # an event loop's traffic: the top moves into the future, a random partner gets a new
+    # time anywhere ahead (near, far, +inf, equal to another's); the reference is a plain
+    # array whose minimum is the true next event
+    rng = np.random.default_rng(seed)
+    n = 3000
+    ref = rng.exponential(1.0, n)
+    ref[rng.integers(0, n, 20)] = np.inf
+    args = _queue(ref.copy())
+    now = 0.0
+    for step in range(30000):
+        i, t = _top(args)
+        assert t == ref.min()
+        assert ref[i] == t
+        now = t
+        for p in (i, int(rng.integers(n))):
+            u = rng.random()
+            if u < 0.02:
+                k = np.inf
+            elif u < 0.05:
+                k = now + rng.exponential(50.0)  # the far future: the overflow
+            elif u < 0.08:
+                k = ref[int(rng.integers(n))]  # a tie (or +inf)
+                k = max(k, now)
+            else:
+                k = now + rng.exponential(1.0)
+            ref[p] = k
+            B.bq_update(p, k, *args)
+        if step % 5000 == 0:
+            assert B.bq_check(*args)
+    assert B.bq_check(*args)
+
+
+def test_queue_pops_every_event_in_sorted_order():
+    # popping (the top set to +inf) hands the times out sorted, across buckets and years
+    rng = np.random.default_rng(5)
+    n = 5000
+    key = np.concatenate([rng.exponential(1.0, n - 100), 1e3 + rng.random(100)])
+    args = _queue(key.copy())
+    out = []
+    for _ in range(n):
+        i, t = _top(args)
+        out.append(t)
+        B.bq_update(i, np.inf, *args)
+    assert out == sorted(key.tolist())
+    i, t = _top(args)
+    assert t == np.inf
+
+
+def test_queue_of_events_at_one_time_and_at_inf():
+    # every event at one time (the window holds them all), then all at +inf
+    n = 2000
+    args = _queue(np.full(n, 0.5))
+    assert B.bq_check(*args)
+    seen = set()
+    for _ in range(n):
+        i, t = _top(args)
+        assert t == 0.5
+        seen.add(i)
+        B.bq_update(i, np.inf, *args)
+    assert len(seen) == n
+    assert _top(args)[1] == np.inf
+    assert B.bq_check(*args)
+
+
+def _scene(**kw):
+    base = dict(phi=0.5, e_n=0.9, n_particles=500, equilibrate=20, produce=40, n_blocks=4,
+                collapse_guard="none", seed=3)
+    base.update(kw)
+    return Scene(**base)
+
+
+def _final_state(sim):
+    o = np.argsort(sim.s["label"])
+    return sim.s["hot"][o].copy(), sim.s["omg"][o].copy()
+
+
+@pytest.fixture
+def buckets_from(monkeypatch):
+    """Set the size from which the engine uses the bucket queue."""
+    def set_(n):
+        monkeypatch.setattr(S, "BUCKET_MIN_N", n)
+    return set_
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(e_n=1.0, shear_rate=0.0, phi=0.45),
+                                dict(e_t=0.5, phi=0.45)])
+def test_bucket_queue_gives_the_heap_trajectory(buckets_from, kw):
+    # the queue only orders the events: with the earliest always handed out the trajectory is
+    # the heap's bit for bit (events of equal times could differ in order; none here)
+    runs = []
+    for threshold in (10 ** 9, 0):
+        buckets_from(threshold)
+        sim = Simulation(_scene(**kw))
+        assert (sim.s["bh"].shape[0] > 0) == (threshold == 0)
+        sim.advance_collisions(20_000)  # (rebases and re-sorts on the way)
+        assert sim.s["cnt"][S.L.C_REBASE] > 0
+        runs.append(_final_state(sim))
+        if threshold == 0:
+            e = sim.s
+            assert B.bq_check(e["qt"], e["qnx"], e["qpv"], e["wh"], e["bh"], e["qs"], e["qf"])
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
+def test_bucket_queue_checkpoint_resumes_bit_identically(buckets_from, tmp_path):
+    buckets_from(0)
+    scene = _scene(n_particles=256, produce=30)
+    ref = Simulation(scene).run(progress=False)
+    ck = tmp_path / "run.ck"
+    first = Simulation(scene)
+    assert first.s["bh"].shape[0] > 0
+    stop = first.plan.blocks[1] + 777
+    part = first.run(checkpoint=ck, checkpoint_every=5, progress=False, stop_after=stop)
+    assert part["status"] == "failed"
+    resumed = Simulation.from_checkpoint(ck)
+    assert resumed.s["bh"].shape[0] > 0
+    doc = resumed.run(progress=False)
+    assert doc["observables"] == ref["observables"]
+    assert doc["diagnostics"]["time"] == ref["diagnostics"]["time"]
+
+
+def test_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
+    # a checkpoint of a version before the bucket queue (heap arrays, no queue rows) of a size
+    # that now uses it: its events are filed into buckets, the run continues as it would have
+    # with the heap
+    scene = _scene(n_particles=256)
+    sim = Simulation(scene)
+    sim.advance_collisions(3000)
+    ck = tmp_path / "old.ck"
+    sim.save(ck)
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    header, arrays = load_checkpoint(ck, "edmd")[:2]
+    arrays = {k: v for k, v in arrays.items() if k not in S.QUEUE}
+    save_checkpoint(ck, "edmd", header, arrays)
+    sim.advance_collisions(5000)
+    buckets_from(0)
+    res = Simulation.from_checkpoint(ck)
+    assert res.s["bh"].shape[0] > 0 and res.s["heap"].shape[0] == 0
+    res.advance_collisions(5000)
+    for a, b in zip(_final_state(sim), _final_state(res)):
+        assert np.array_equal(a, b)
