@@ -75,7 +75,7 @@ def hot_views(s: dict) -> None:
 WARM = (("nonaff", "f8", 0, 3), ("tlast", "f8", 24, 0), ("tacc", "f8", 32, 0),
         ("count", "i4", 40, 0), ("rapid", "i4", 44, 0), ("ev_j", "i4", 48, 0),
         ("ev_jc", "i4", 52, 0), ("ev_kind", "i1", 56, 0), ("nn", "i1", 57, 0),
-        ("qpv", "i4", 60, 0))
+        ("wh", "i4", 60, 0))
 #: the ``centre`` rows (16 bytes, four to a line): shell centre and the next particle of its
 #: cell's list, which a list rebuild reads together for every candidate of the cells it scans
 CENTRE = (("ctr", "f4", 0, 3), ("nxt", "i4", 12, 0))
@@ -117,12 +117,13 @@ def queue_rows(n: int):
 
 
 def queue_views(s: dict) -> None:
-    """Set ``qt``, ``qnx``, ``wh`` of the state dict to views of its ``qrec`` rows (16 bytes a
-    particle: event time, link, and the window heap's particle of the slot of that number)."""
+    """Set ``qt``, ``qnx``, ``qpv`` of the state dict to views of its ``qrec`` rows (16 bytes a
+    particle: event time and both links, so that a change of a list touches one line a
+    particle)."""
     r = s["qrec"]
     s["qt"] = r.view("f8")[:, 0]
     s["qnx"] = r[:, 2]
-    s["wh"] = r[:, 3]
+    s["qpv"] = r[:, 3]
 
 
 def relayout(s: dict) -> None:
@@ -172,8 +173,8 @@ Cells = namedtuple("Cells", "ctr head nxt nbr nn")
 #: (particle and key of every slot, slot of every particle: :mod:`hybridshear.edmd.calendar`;
 #: the key of particle i's slot, ``hkey[hpos[i]]``, is the time of its event) or, from
 #: ``BUCKET_MIN_N`` particles on, the bucket queue (:mod:`hybridshear.edmd.buckets`: ``qt``,
-#: ``qnx``, ``wh`` views of the ``qrec`` rows, ``qpv`` of the warm rows); the queue not in use
-#: has empty arrays
+#: ``qnx``, ``qpv`` views of the ``qrec`` rows, ``wh`` of the warm rows: row s holds the
+#: particle of window slot s); the queue not in use has empty arrays
 Events = namedtuple("Events", "ev_kind ev_j ev_jc heap hkey hpos qt qnx qpv wh bh qs qf")
 #: block accumulators, y-profiles, counters, float diagnostics
 Tally = namedtuple("Tally", "acc prof cnt diag")

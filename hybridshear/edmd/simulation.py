@@ -51,9 +51,9 @@ RESUME_MAY_CHANGE = ("equilibrate", "produce", "n_blocks", "collapse_guard", "tc
 #: the state arrays saved in a checkpoint, in order
 STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "label",
          "ctr", "head", "nxt", "nbr", "nn", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
-         "hpos", "qrec", "qpv", "bh", "qs", "qf", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
+         "hpos", "qrec", "wh", "bh", "qs", "qf", "acc", "prof", "cnt", "diag", "fp", "ip", "clk")
 #: the arrays of the bucket queue (absent from checkpoints of earlier versions)
-QUEUE = ("qrec", "qpv", "bh", "qs", "qf")
+QUEUE = ("qrec", "wh", "bh", "qs", "qf")
 #: from this many particles on the events are kept in the bucket queue
 #: (:mod:`hybridshear.edmd.buckets`) instead of the 4-ary heap (:mod:`hybridshear.edmd.calendar`)
 BUCKET_MIN_N = 65536
