@@ -21,7 +21,8 @@ Arrays (``n`` particles): ``qt[i]`` the time of i's event; ``qnx[i]`` its window
 next particle of its list; ``qpv[i]`` −1 in the window, the previous particle of its list, or
 −2 − b at the head of bucket b; ``wh`` the window heap (particle of every slot, capacity n:
 every event may share one time); ``bh`` the heads of the nb buckets and the overflow.
-``qs`` = [cur, window size, nb, window insertions this year]; ``qf`` = [base, 1/w, w, start of
+``qs`` = [cur, window size, nb, window insertions this year, prefetch cursor, events a
+bucket aimed at]; ``qf`` = [base, 1/w, w, start of
 the year].
 """
 from __future__ import annotations
@@ -33,8 +34,8 @@ from numba import njit
 
 from hybridshear.edmd.prefetch import prefetch
 
-Q_CUR, Q_WS, Q_NB, Q_INS, Q_PF = range(5)
-N_QS = 5
+Q_CUR, Q_WS, Q_NB, Q_INS, Q_PF, Q_PER = range(6)
+N_QS = 6
 Q_BASE, Q_INVW, Q_W, Q_YEAR = range(4)
 N_QF = 4
 #: children per window-heap node
@@ -227,7 +228,7 @@ def _new_year(qt, qnx, qpv, wh, bh, qs, qf):
         j = qnx[j]
     ins = qs[Q_INS]
     if ins > 0 and tmin < np.inf:
-        w = PER_BUCKET * (tmin - qf[Q_YEAR]) / ins
+        w = qs[Q_PER] * (tmin - qf[Q_YEAR]) / ins
         w = min(max(w, 0.25 * qf[Q_W]), 4.0 * qf[Q_W])
         if w > 0.0 and w < np.inf:
             qf[Q_W] = w
@@ -256,7 +257,7 @@ def _new_year(qt, qnx, qpv, wh, bh, qs, qf):
 def bq_build(now, key, order, qt, qnx, qpv, wh, bh, qs, qf):
     """Fill the queue from scratch with the events ``key`` (particles filed in ``order``, so
     that the queue depends on the keys in that order only), the buckets starting at ``now``,
-    the width set for about ``PER_BUCKET`` events a bucket from the median time ahead."""
+    the width set for about ``qs[Q_PER]`` events a bucket from the median time ahead."""
     n = key.shape[0]
     nb = bh.shape[0] - 1
     ahead = key[key < np.inf] - now
@@ -264,7 +265,7 @@ def bq_build(now, key, order, qt, qnx, qpv, wh, bh, qs, qf):
     if ahead.shape[0] > 0:
         med = np.median(ahead)
         # the events ahead thin out as exp(−τ/τ̄), τ̄ = median/ln 2: n/τ̄ events per unit time
-        w = PER_BUCKET * med / (math.log(2.0) * n)
+        w = qs[Q_PER] * med / (math.log(2.0) * n)
     if not (w > 0.0 and w < np.inf):
         w = 1.0
     qf[Q_W] = w
@@ -282,17 +283,20 @@ def bq_build(now, key, order, qt, qnx, qpv, wh, bh, qs, qf):
         bq_refill(qt, qnx, qpv, wh, bh, qs, qf)
 
 
-def bucket_count(n: int) -> int:
-    """Buckets of a queue of n particles: a year of about ``YEAR_SPAN`` mean times ahead."""
-    return max(16, int(YEAR_SPAN * n / PER_BUCKET))
+def bucket_count(n: int, per: int = PER_BUCKET) -> int:
+    """Buckets of a queue of n particles, ``per`` events a bucket: a year of about
+    ``YEAR_SPAN`` mean times ahead."""
+    return max(16, int(YEAR_SPAN * n / per))
 
 
-def bq_arrays(n: int) -> dict:
-    """Fresh arrays of a queue of n particles (``qt`` at +inf)."""
+def bq_arrays(n: int, per: int = PER_BUCKET) -> dict:
+    """Fresh arrays of a queue of n particles (``qt`` at +inf), ``per`` events a bucket."""
+    qs = np.zeros(N_QS, np.int64)
+    qs[Q_PER] = per
     return {"qt": np.full(n, np.inf), "qnx": np.zeros(n, np.int32),
             "qpv": np.full(n, -1, np.int32), "wh": np.zeros(n, np.int32),
-            "bh": np.full(bucket_count(n) + 1, -1, np.int32),
-            "qs": np.zeros(N_QS, np.int64), "qf": np.zeros(N_QF)}
+            "bh": np.full(bucket_count(n, per) + 1, -1, np.int32),
+            "qs": qs, "qf": np.zeros(N_QF)}
 
 
 def bq_check(qt, qnx, qpv, wh, bh, qs, qf) -> bool:

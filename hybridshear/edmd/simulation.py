@@ -92,9 +92,9 @@ def _queue_arrays(s: dict, n: int) -> None:
     s["qrec"] = L.queue_rows(n if bucketed else 0)
     L.queue_views(s)
     s["qt"][:] = np.inf
+    q = BQ.bq_arrays(0)
     s["bh"] = np.full(BQ.bucket_count(n) + 1 if bucketed else 0, -1, dtype=np.int32)
-    s["qs"] = np.zeros(BQ.N_QS, dtype=np.int64)
-    s["qf"] = np.zeros(BQ.N_QF)
+    s["qs"], s["qf"] = q["qs"], q["qf"]
 
 
 def _queue_from_heap(arrays: dict, fresh: dict, ev_t: np.ndarray | None,
