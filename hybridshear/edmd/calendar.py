@@ -1,5 +1,6 @@
 """Event calendars holding one scheduled event per particle: an indexed 4-ary min-heap with the
-keys stored in the heap (the kernel's) and a calendar queue (O(1) per event whatever N; measured
+keys stored in the heap (the kernel's below ``simulation.BUCKET_MIN_N`` particles; from there on
+:mod:`hybridshear.edmd.buckets`) and a calendar queue (O(1) per event whatever N; measured
 slower than the heap at N = 4000, kept with its test).
 
 Every particle always has exactly one entry (its earliest predicted event, possibly at +inf), so

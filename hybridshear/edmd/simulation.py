@@ -55,8 +55,11 @@ STATE = ("hot", "omg", "tacc", "nonaff", "tlast", "rapid", "count", "img", "labe
 #: the arrays of the bucket queue (absent from checkpoints of earlier versions)
 QUEUE = ("qrec", "wh", "bh", "qs", "qf")
 #: from this many particles on the events are kept in the bucket queue
-#: (:mod:`hybridshear.edmd.buckets`) instead of the 4-ary heap (:mod:`hybridshear.edmd.calendar`)
-BUCKET_MIN_N = 65536
+#: (:mod:`hybridshear.edmd.buckets`) instead of the 4-ary heap (:mod:`hybridshear.edmd.calendar`):
+#: both in one process, alternated stretches, collisions per CPU s of the bucket queue over the
+#: heap's (median paired ratios, sheared / elastic): 0.92 / 0.91 at N = 4000, 0.97 / 0.97 at
+#: 32 000, 1.00 / 0.99 at 108 000, 1.02 / 1.04 at 256 000; against main 1.14 / 1.11 at 10⁶
+BUCKET_MIN_N = 200_000
 #: room in every neighbour list (the lists hold ~8-14 at phi 0.5-0.63; a full one shrinks every
 #: shell, :func:`hybridshear.edmd.kernel.build_lists`)
 LIST_ROOM = 24
