@@ -1084,10 +1084,10 @@ class Simulation:
         missing = [k for k in STATE if k not in arrays and not (old_queue and k in QUEUE)]
         if missing:
             raise CheckpointError(f"checkpoint {path}: lacks array {missing[0]!r}")
-        shell = _checkpoint_shell({k: np.asarray(arrays[k]) for k in ("fp", "ip", "hot")},
-                                 self.box, path)
         if np.shape(arrays["hot"]) != (saved.n_particles, L.N_HOT):
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
+        shell = _checkpoint_shell({k: np.asarray(arrays[k]) for k in ("fp", "ip", "hot")},
+                                 self.box, path)
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
         ref = cls(saved, shell_radius=shell)
