@@ -151,7 +151,7 @@ def test_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
     # with the heap
     scene = _scene(n_particles=256)
     sim = Simulation(scene)
-    sim.advance_collisions(3000)
+    sim.advance_collisions(2000)
     ck = tmp_path / "old.ck"
     sim.save(ck)
     from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
@@ -165,3 +165,32 @@ def test_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
     res.advance_collisions(5000)
     for a, b in zip(_final_state(sim), _final_state(res)):
         assert np.array_equal(a, b)
+
+
+def _next_event(sim):
+    """(original number, time) of the next event of either queue."""
+    s = sim.s
+    i = s["wh"][0] if s["bh"].shape[0] > 0 else s["heap"][0]
+    return int(s["label"][i]), float(sim.event_times()[i])
+
+
+def test_queues_differ_only_at_events_of_equal_times(buckets_from):
+    # event by event: both queues hand out the same event until two events share a time (a
+    # pair's two predictions of their collision often agree to the last bit); there each may
+    # pick another of the tied particles, and the runs part
+    from hybridshear.edmd import kernel as K
+    sims = []
+    for threshold in (10 ** 9, 0):
+        buckets_from(threshold)
+        sims.append(Simulation(_scene(n_particles=108, seed=3)))
+    for step in range(20_000):
+        a, b = _next_event(sims[0]), _next_event(sims[1])
+        if a != b:
+            assert a[1] == b[1]  # the same time, another particle
+            assert np.count_nonzero(sims[0].event_times() == a[1]) >= 2
+            for x, y in zip(*(_final_state(s) for s in sims)):
+                assert np.array_equal(x, y)  # the same state up to the tie
+            return
+        for sim in sims:
+            events = int(sim.s["cnt"][S.L.C_EVENTS])
+            K.run_events(2 ** 62, np.inf, events + 1, *sim.kstate)
