@@ -316,7 +316,7 @@ def _from_cell_engine(arrays: dict, fresh: dict, path) -> None:
     arrays["ip"] = ip
     arrays["fp"] = fresh["fp"].copy()
     for k in ("ctr", "head", "nxt", "nbr", "nn", "ev_kind", "ev_j", "ev_jc", "heap", "hkey",
-              "hpos"):
+              "hpos") + QUEUE:
         arrays[k] = fresh[k].copy()
 
 
