@@ -47,21 +47,31 @@ YEAR_SPAN = 4.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sift_up(wh, qnx, qt, s, i, k):
-    while s > 0:
-        parent = (s - 1) // ARITY
-        q = wh[parent]
-        if qt[q] <= k:
-            break
-        wh[s] = q
-        qnx[q] = s
-        s = parent
+def _seat(wh, qnx, s, i):
+    """Particle i into window slot s."""
     wh[s] = i
     qnx[i] = s
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _sift_up(wh, qnx, qt, s, i, k):
+    """Move particle i with key k from window slot s towards the root to its place (the keys
+    are read through the particles, ``qt[wh[s]]``: the window holds few events, whose records
+    stay in the cache, and a key per slot would cost 8 bytes a particle more)."""
+    while s > 0:
+        parent = (s - 1) // ARITY
+        q = wh[parent]
+        if qt[q] <= k:
+            break
+        _seat(wh, qnx, s, q)
+        s = parent
+    _seat(wh, qnx, s, i)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _sift_down(wh, qnx, qt, ws, s, i, k):
+    """Move particle i with key k from window slot s towards the leaves (window of ws slots;
+    of equal children the first is taken)."""
     while True:
         c = ARITY * s + 1
         if c >= ws:
@@ -75,12 +85,9 @@ def _sift_down(wh, qnx, qt, ws, s, i, k):
                 m = q
         if km >= k:
             break
-        p = wh[m]
-        wh[s] = p
-        qnx[p] = s
+        _seat(wh, qnx, s, wh[m])
         s = m
-    wh[s] = i
-    qnx[i] = s
+    _seat(wh, qnx, s, i)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
