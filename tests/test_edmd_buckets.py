@@ -194,3 +194,41 @@ def test_queues_differ_only_at_events_of_equal_times(buckets_from):
         for sim in sims:
             events = int(sim.s["cnt"][S.L.C_EVENTS])
             K.run_events(2 ** 62, np.inf, events + 1, *sim.kstate)
+
+
+def test_a_finite_event_after_a_year_of_inf_only_comes_first():
+    # every event at +inf (a year of the overflow alone), then finite times: the window's top
+    # must be the earliest of them, not one of the +inf events it holds
+    rng = np.random.default_rng(7)
+    n = 100
+    ref = np.full(n, np.inf)
+    args = _queue(ref.copy())
+    B.bq_update(0, 5.0, *args)
+    ref[0] = 5.0
+    assert _top(args) == (0, 5.0)
+    assert B.bq_check(*args)
+    now = 5.0
+    for step in range(3000):
+        p = int(rng.integers(n))
+        k = np.inf if rng.random() < 0.1 else now + rng.exponential(1.0)
+        ref[p] = k
+        B.bq_update(p, k, *args)
+        i, t = _top(args)
+        assert t == ref.min() and ref[i] == t
+        now = min(t, now + 0.01) if t < np.inf else now
+    assert B.bq_check(*args)
+
+
+def test_check_refuses_inf_in_the_window_while_a_finite_event_waits():
+    # the state the year of +inf left before the fix: +inf events in the window, a finite
+    # one filed into a bucket
+    n = 100
+    args = _queue(np.full(n, np.inf))
+    qt, qnx, qpv, wh, bh, qs, qf = args
+    assert B.bq_check(*args)
+    i = wh[qs[B.Q_WS] - 1]  # the window's last slot: removable without a sift
+    qs[B.Q_WS] -= 1
+    qt[i] = 5.0
+    qf[B.Q_INVW] = 1.0 / qf[B.Q_W]  # (base 0: 5.0 falls into bucket 5)
+    B._list_insert(i, 5, qnx, qpv, bh)
+    assert B.FAULTS[B.bq_fault(*args)].startswith("an event at +inf in the window")

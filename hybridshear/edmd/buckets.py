@@ -14,8 +14,8 @@ window's top is the true earliest event (exact order; ties in time are resolved 
 heap, as in the 4-ary heap of :mod:`hybridshear.edmd.calendar`, so only equal times may pop
 in another order than there).  When the window runs empty the next non-empty bucket is poured
 into it; after the last bucket a new *year* starts at the overflow's earliest event, with w set
-from the events handed out in the year before (about ``PER_BUCKET`` a bucket), and the
-overflow is dealt out again.
+from the rate of window insertions in the year before (about ``PER_BUCKET`` a bucket), and
+the overflow is dealt out again.
 
 Arrays (``n`` particles): ``qt[i]`` the time of i's event; ``qnx[i]`` its window slot or the
 next particle of its list; ``qpv[i]`` −1 in the window, the previous particle of its list, or
@@ -234,7 +234,7 @@ def _new_year(qt, qnx, qpv, wh, bh, qs, qf):
         tmin = min(tmin, qt[j])
         j = qnx[j]
     ins = qs[Q_INS]
-    if ins > 0 and tmin < np.inf:
+    if ins > 0 and tmin < np.inf and qf[Q_YEAR] < np.inf:  # (not after a year of +inf)
         w = qs[Q_PER] * (tmin - qf[Q_YEAR]) / ins
         w = min(max(w, 0.25 * qf[Q_W]), 4.0 * qf[Q_W])
         if w > 0.0 and w < np.inf:
@@ -246,14 +246,18 @@ def _new_year(qt, qnx, qpv, wh, bh, qs, qf):
     j = bh[nb]
     bh[nb] = -1
     if not (tmin < np.inf):
-        # only events at +inf (or nan): all into the window, whose top the loop then refuses
+        # only events at +inf (or nan): all into the window, whose top the loop then refuses;
+        # 1/w = 0 for the year sends a later finite event into the window (x = 0) and +inf
+        # into the overflow (x = nan), so the window's top stays the earliest event
         qf[Q_BASE] = 0.0
+        qf[Q_INVW] = 0.0
         while j >= 0:
             nx = qnx[j]
             _win_insert(j, qt, qnx, qpv, wh, qs)
             j = nx
         return
     qf[Q_BASE] = tmin
+    qf[Q_INVW] = 1.0 / qf[Q_W]  # (after a year of +inf only)
     while j >= 0:
         nx = qnx[j]
         _file(j, qt[j], qt, qnx, qpv, wh, bh, qs, qf)
@@ -283,6 +287,7 @@ def bq_build(now, key, order, qt, qnx, qpv, wh, bh, qs, qf):
     qs[Q_WS] = 0
     qs[Q_NB] = nb
     qs[Q_INS] = 0
+    qs[Q_PF] = -1
     bh[:] = -1
     for q in range(n - 1, -1, -1):
         _file(order[q], key[order[q]], qt, qnx, qpv, wh, bh, qs, qf)
@@ -306,34 +311,88 @@ def bq_arrays(n: int, per: int = PER_BUCKET) -> dict:
             "qs": qs, "qf": np.zeros(N_QF)}
 
 
-def bq_check(qt, qnx, qpv, wh, bh, qs, qf) -> bool:
-    """True if the queue is consistent: every particle once in the window or one list, the
-    window a heap of events of the current bucket, every list's events of its bucket (for
-    tests)."""
+#: what :func:`bq_fault` found wrong (its return value indexes this)
+FAULTS = ("consistent",
+          "qs/qf out of range (bucket count, current bucket, window size, prefetch cursor, "
+          "events per bucket, width, base)",
+          "a window slot holds no particle index",
+          "a particle twice in the window, or its window links wrong",
+          "the window is not a heap",
+          "a window event lies beyond the current bucket",
+          "a bucket head or list link is no particle index",
+          "a particle twice in the lists, or a list's back links wrong",
+          "a list event lies outside its bucket",
+          "a particle is in neither the window nor a list",
+          "an event at +inf in the window while a finite one waits outside it",
+          "no event in the window")
+
+
+@njit(cache=True, error_model="numpy")
+def bq_fault(qt, qnx, qpv, wh, bh, qs, qf):
+    """0 if the queue is consistent, else the index of the first fault found in
+    :data:`FAULTS`.  Every index is checked before it is used, so that any contents of the
+    arrays (e.g. of a foreign checkpoint) are safe to check: every particle exactly once in
+    the window or in one list, the window a heap of events of the current bucket, every list
+    well linked and of events of its bucket, the scalars in range (the arrays' lengths must
+    agree: ``qnx``, ``qpv``, ``wh`` as ``qt``, ``qs`` and ``qf`` of their full length)."""
     n = qt.shape[0]
-    ws = int(qs[Q_WS])
-    nb = int(qs[Q_NB])
-    seen = np.zeros(n, np.int64)
-    x = (qt - qf[Q_BASE]) * qf[Q_INVW]
+    nb = qs[Q_NB]
+    cur = qs[Q_CUR]
+    ws = qs[Q_WS]
+    base, invw, w = qf[Q_BASE], qf[Q_INVW], qf[Q_W]
+    if nb != bh.shape[0] - 1 or nb < 1 or not (0 <= cur <= nb) or not (0 <= ws <= n) \
+            or qs[Q_PER] <= 0 or qs[Q_INS] < 0 or not (-1 <= qs[Q_PF] < n) \
+            or not (0.0 < w < np.inf) or not (-np.inf < base < np.inf) \
+            or qf[Q_YEAR] != qf[Q_YEAR] or qf[Q_YEAR] == -np.inf \
+            or not (invw == 1.0 / w or (invw == 0.0 and base == 0.0)):
+        return 1
+    for s in range(n):
+        if not (0 <= wh[s] < n):
+            return 2
+    seen = np.zeros(n, np.uint8)
+    inf_in_window = False
     for s in range(ws):
         i = wh[s]
-        seen[i] += 1
-        if qpv[i] != -1 or qnx[i] != s or not (x[i] < qs[Q_CUR] + 1.0 or not
-                                                 (qt[i] < np.inf)):
-            return False
+        if seen[i] or qpv[i] != -1 or qnx[i] != s:
+            return 3
+        seen[i] = 1
         if s > 0 and qt[wh[(s - 1) // ARITY]] > qt[i]:
-            return False
+            return 4
+        if qt[i] < np.inf:
+            if not ((qt[i] - base) * invw < cur + 1.0):
+                return 5
+        else:
+            inf_in_window = True
+    finite_outside = False
     for b in range(nb + 1):
         j = bh[b]
         prev = -2 - b
+        if j < -1 or j >= n:
+            return 6
         while j >= 0:
-            seen[j] += 1
-            if seen[j] > 1 or qpv[j] != prev:
-                return False
-            if b < nb and not (b <= x[j] < b + 1 and b > qs[Q_CUR]):
-                return False
-            if b == nb and x[j] < nb:
-                return False
+            if seen[j] or qpv[j] != prev:
+                return 7
+            seen[j] = 1
+            x = (qt[j] - base) * invw
+            if b < nb and not (b <= x < b + 1.0 and b > cur):
+                return 8
+            if b == nb and x < nb:
+                return 8
+            finite_outside = finite_outside or qt[j] < np.inf
             prev = j
             j = qnx[j]
-    return bool(np.all(seen == 1))
+            if j < -1 or j >= n:
+                return 6
+    for i in range(n):
+        if not seen[i]:
+            return 9
+    if inf_in_window and finite_outside:
+        return 10
+    if n > 0 and ws == 0:
+        return 11
+    return 0
+
+
+def bq_check(qt, qnx, qpv, wh, bh, qs, qf) -> bool:
+    """True if the queue is consistent (:func:`bq_fault`)."""
+    return bq_fault(qt, qnx, qpv, wh, bh, qs, qf) == 0
