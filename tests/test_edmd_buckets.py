@@ -6,6 +6,7 @@ import pytest
 from hybridshear.edmd import Simulation
 from hybridshear.edmd import buckets as B
 from hybridshear.edmd import simulation as S
+from hybridshear.io.checkpoint import CheckpointError
 from hybridshear.scene import Scene
 
 
@@ -232,3 +233,160 @@ def test_check_refuses_inf_in_the_window_while_a_finite_event_waits():
     qf[B.Q_INVW] = 1.0 / qf[B.Q_W]  # (base 0: 5.0 falls into bucket 5)
     B._list_insert(i, 5, qnx, qpv, bh)
     assert B.FAULTS[B.bq_fault(*args)].startswith("an event at +inf in the window")
+
+
+def _rewrite(src, dst, change):
+    """Copy checkpoint ``src`` to ``dst`` with its arrays (writable copies) edited by
+    ``change``."""
+    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
+    header, arrays = load_checkpoint(src, "edmd")[:2]
+    arrays = {k: np.array(v) for k, v in arrays.items()}
+    change(arrays)
+    save_checkpoint(dst, "edmd", header, arrays)
+
+
+def _rows(arrays):
+    """qt, qnx, qpv: views of a checkpoint's queue rows."""
+    r = arrays["qrec"]
+    return r.view("f8")[:, 0], r[:, 2], r[:, 3]
+
+
+def _window(arrays):
+    return arrays["wh"][:arrays["qs"][B.Q_WS]]
+
+
+def _listed(arrays):
+    """(particle, bucket) of the head of the first non-empty bucket (not the overflow)."""
+    bh = arrays["bh"]
+    b = next(b for b in range(bh.shape[0] - 1) if bh[b] >= 0)
+    return int(bh[b]), b
+
+
+def _set(name, slot, value):
+    def change(a):
+        a[name][slot] = value
+    return change
+
+
+def _n(a):
+    return a["qrec"].shape[0]
+
+
+CORRUPT = {
+    "bucket count": lambda a: _set("qs", B.Q_NB, a["qs"][B.Q_NB] + 1)(a),
+    "current bucket": _set("qs", B.Q_CUR, -1),
+    "window size": lambda a: _set("qs", B.Q_WS, _n(a) + 1)(a),
+    "events per bucket": _set("qs", B.Q_PER, 0),
+    "prefetch cursor": lambda a: _set("qs", B.Q_PF, _n(a))(a),
+    "width nan": _set("qf", B.Q_W, np.nan),
+    "width 0": _set("qf", B.Q_W, 0.0),
+    "1/w not 1/w": lambda a: _set("qf", B.Q_INVW, 2.0 / a["qf"][B.Q_W])(a),
+    "stale window slot": lambda a: _set("wh", _n(a) - 1, _n(a))(a),
+    "window twice": lambda a: _set("wh", 1, a["wh"][0])(a),
+    "window event late": lambda a: _rows(a)[0].__setitem__(_window(a)[0], 1e9),
+    "bucket head": lambda a: _set("bh", _listed(a)[1], _n(a))(a),
+    "list link": lambda a: _rows(a)[1].__setitem__(_listed(a)[0], _n(a)),
+    "back link": lambda a: _rows(a)[2].__setitem__(_listed(a)[0],
+                                                   -2 - a["bh"].shape[0] - 5),
+    "list event early": lambda a: _rows(a)[0].__setitem__(_listed(a)[0], -1e9),
+}
+
+
+@pytest.fixture(scope="module")
+def bucket_checkpoint(tmp_path_factory):
+    """A checkpoint of a bucket-queue run (N = 256, the threshold forced to 0)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(S, "BUCKET_MIN_N", 0)
+        sim = Simulation(_scene(n_particles=256))
+        sim.advance_collisions(1500)  # (before the end of equilibration)
+        ck = tmp_path_factory.mktemp("bq") / "good.ck"
+        sim.save(ck)
+    return ck
+
+
+@pytest.mark.parametrize("kind", sorted(CORRUPT))
+def test_a_corrupt_bucket_queue_is_refused(buckets_from, bucket_checkpoint, tmp_path, kind):
+    buckets_from(0)
+    same = tmp_path / "same.ck"
+    _rewrite(bucket_checkpoint, same, lambda a: None)
+    assert Simulation.from_checkpoint(same).s["bh"].shape[0] > 0  # unchanged: it loads
+    bad = tmp_path / "bad.ck"
+    _rewrite(bucket_checkpoint, bad, CORRUPT[kind])
+    with pytest.raises(CheckpointError, match="bucket queue inconsistent"):
+        Simulation.from_checkpoint(bad)
+
+
+def test_a_heap_that_is_no_permutation_is_refused(buckets_from, tmp_path):
+    buckets_from(10 ** 9)
+    sim = Simulation(_scene(n_particles=256))
+    sim.advance_collisions(1000)
+    ck = tmp_path / "heap.ck"
+    sim.save(ck)
+    _rewrite(ck, ck, lambda a: _set("heap", 1, a["heap"][0])(a))
+    buckets_from(0)
+    with pytest.raises(CheckpointError, match="no permutation"):
+        Simulation.from_checkpoint(ck)
+
+
+def _resumed_like_uninterrupted(buckets_from, tmp_path, save_from, load_from,
+                                setup=lambda: None):
+    """Save a run of queue threshold ``save_from``, load it at ``load_from`` (after
+    ``setup``), go on in both: both simulations."""
+    buckets_from(save_from)
+    sim = Simulation(_scene(n_particles=256))
+    sim.advance_collisions(2000)
+    ck = tmp_path / "q.ck"
+    sim.save(ck)
+    sim.advance_collisions(5000)
+    buckets_from(load_from)
+    setup()
+    res = Simulation.from_checkpoint(ck)
+    res.advance_collisions(5000)
+    return sim, res
+
+
+@pytest.mark.parametrize("save_from, load_from", [(0, 10 ** 9), (10 ** 9, 0)])
+def test_a_checkpoint_of_the_other_queue_is_rebuilt(buckets_from, tmp_path, save_from,
+                                                     load_from):
+    sim, res = _resumed_like_uninterrupted(buckets_from, tmp_path, save_from, load_from)
+    assert (sim.s["bh"].shape[0] > 0) == (save_from == 0)
+    assert (res.s["bh"].shape[0] > 0) == (load_from == 0)
+    for a, b in zip(_final_state(sim), _final_state(res)):
+        assert np.array_equal(a, b)
+
+
+def test_a_bucket_queue_of_other_bucket_count_is_rebuilt(buckets_from, monkeypatch, tmp_path):
+    saved_count = B.bucket_count(256)
+
+    def more_buckets():
+        monkeypatch.setattr(B, "bucket_count", lambda n, per=B.PER_BUCKET: 2 * saved_count)
+    sim, res = _resumed_like_uninterrupted(buckets_from, tmp_path, 0, 0, setup=more_buckets)
+    assert sim.s["bh"].shape[0] == saved_count + 1
+    assert res.s["bh"].shape[0] == 2 * saved_count + 1
+    e = res.s
+    assert B.bq_check(e["qt"], e["qnx"], e["qpv"], e["wh"], e["bh"], e["qs"], e["qf"])
+    for a, b in zip(_final_state(sim), _final_state(res)):
+        assert np.array_equal(a, b)
+
+
+def test_binary_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
+    # a checkpoint of the binary heap (event times ``ev_t``, no heap keys, no queue rows)
+    buckets_from(10 ** 9)
+    sim = Simulation(_scene(n_particles=256))
+    sim.advance_collisions(2000)
+    ck = tmp_path / "binary.ck"
+    sim.save(ck)
+    times = sim.event_times().copy()
+
+    def binary(a):
+        for k in S.QUEUE + ("hkey",):
+            del a[k]
+        a["ev_t"] = times
+    _rewrite(ck, ck, binary)
+    sim.advance_collisions(5000)
+    buckets_from(0)
+    res = Simulation.from_checkpoint(ck)
+    assert res.s["bh"].shape[0] > 0 and res.s["heap"].shape[0] == 0
+    res.advance_collisions(5000)
+    for a, b in zip(_final_state(sim), _final_state(res)):
+        assert np.array_equal(a, b)

@@ -100,26 +100,60 @@ def _queue_arrays(s: dict, n: int) -> None:
     s["qs"], s["qf"] = q["qs"], q["qf"]
 
 
-def _queue_from_heap(arrays: dict, fresh: dict, ev_t: np.ndarray | None,
-                     path) -> np.ndarray | None:
-    """Complete, in place, the arrays of a checkpoint of a version before the bucket queue
-    (``QUEUE`` absent) from ``fresh`` (a new state of the scene); returns the event times of
-    its heap (or ``ev_t``, those of a binary heap's checkpoint) when this version keeps them in
-    the bucket queue (to be filed into it after loading), else None (its heap is kept)."""
-    for k in QUEUE:
-        arrays[k] = fresh[k].copy()
-    if fresh["bh"].shape[0] == 0:
-        return None
-    n = fresh["qt"].shape[0]
+def _saved_event_times(arrays: dict, n: int, path) -> np.ndarray:
+    """The event times of a checkpoint's queue of n particles: ``qt`` of its bucket queue's
+    rows, or its heap's keys (the heap a permutation of the particles)."""
     try:
-        if ev_t is None:
-            ev_t = np.full(n, np.inf)
-            ev_t[np.asarray(arrays["heap"], dtype=np.int64)] = np.asarray(arrays["hkey"], float)
-        if ev_t.shape != (n,):
-            raise ValueError(f"{ev_t.shape[0]} event times for {n} particles")
+        bh = arrays.get("bh")
+        if bh is not None and np.shape(bh)[0] > 0:
+            q = np.asarray(arrays["qrec"])
+            if q.dtype != np.int32 or q.shape != (n, 4):
+                raise ValueError(f"qrec is {q.dtype}{q.shape} for {n} particles")
+            return np.ascontiguousarray(q).view(np.float64)[:, 0].copy()
+        heap = np.asarray(arrays["heap"])
+        hkey = np.asarray(arrays["hkey"], dtype=float)
+        if heap.dtype.kind != "i" or heap.shape != (n,) or hkey.shape != (n,):
+            raise ValueError(f"heap {heap.dtype}{heap.shape}, keys {hkey.shape} for {n} "
+                             "particles")
+        heap = heap.astype(np.int64)
+        if not np.array_equal(np.sort(heap), np.arange(n)):
+            raise ValueError("the heap is no permutation of the particles")
+        ev_t = np.full(n, np.inf)
+        ev_t[heap] = hkey
+        return ev_t
     except (KeyError, ValueError, IndexError, TypeError) as exc:
-        raise CheckpointError(f"checkpoint {path}: heap unreadable ({exc})") from None
-    for k in ("heap", "hkey", "hpos"):
+        raise CheckpointError(f"checkpoint {path}: event queue unreadable ({exc})") from None
+
+
+def _queue_from_saved(arrays: dict, fresh: dict, ev_t: np.ndarray | None,
+                      path) -> np.ndarray | None:
+    """Fit, in place, the queue arrays of a checkpoint to the queue this version keeps for its
+    size (``fresh``, a new state of the scene): a checkpoint of the same queue (a bucket queue
+    of as many buckets) is kept (None is returned); else the queue arrays become fresh ones
+    and the saved event times are returned, to be filed into them after loading — those of
+    its bucket queue or heap, of a version before the bucket queue (``QUEUE`` absent; its
+    heap kept if this version uses one), or ``ev_t``, those of a binary heap's checkpoint."""
+    n = fresh["hot"].shape[0]
+    bucketed = fresh["bh"].shape[0] > 0
+    if "qrec" in arrays:
+        try:
+            bh_shape = np.shape(arrays["bh"])
+            saved_bucketed = bh_shape[0] > 0
+        except (KeyError, IndexError) as exc:
+            raise CheckpointError(f"checkpoint {path}: array 'bh' unreadable ({exc})") from None
+        if saved_bucketed == bucketed and (not bucketed or bh_shape == fresh["bh"].shape):
+            return None
+    else:
+        for k in QUEUE:
+            arrays[k] = fresh[k].copy()
+        if not bucketed:
+            return None
+    if ev_t is None:
+        ev_t = _saved_event_times(arrays, n, path)
+    if ev_t.shape != (n,):
+        raise CheckpointError(f"checkpoint {path}: {ev_t.shape[0]} event times for {n} "
+                              "particles")
+    for k in QUEUE + ("heap", "hkey", "hpos"):
         arrays[k] = fresh[k].copy()
     return ev_t
 
@@ -1037,6 +1071,15 @@ class Simulation:
         (``collapse_guard``, ``tc_time``, ``v0``: to continue past an inelastic collapse from the
         last good checkpoint, which then no longer matches an uninterrupted run); anything else
         is an error naming the parameter.
+
+        A checkpoint of the other event queue than this version keeps for its size (the 4-ary
+        heap or the bucket queue, :data:`BUCKET_MIN_N`), or of a bucket queue of another
+        number of buckets (:data:`~hybridshear.edmd.buckets.PER_BUCKET`), has its saved event
+        times filed into a fresh queue of this version (deterministically, the particles in
+        their original order); the continuation then may differ from an uninterrupted run
+        where events fall at exactly equal times (ties may pop in another order).  A
+        checkpoint whose bucket queue is inconsistent (links, slots, counters or times out of
+        range; :func:`~hybridshear.edmd.buckets.bq_fault`) is refused.
         """
         header, arrays = load_checkpoint(path, "edmd")
         try:
@@ -1091,8 +1134,8 @@ class Simulation:
         # the kernels do not check bounds: every array must have exactly the shape and type of a
         # fresh state of this scene (a foreign or older-layout file would corrupt memory)
         ref = cls(saved, shell_radius=shell)
-        queue_t = _queue_from_heap(arrays, ref.s, ev_t if old_heap else None, path) \
-            if old_queue else None
+        queue_t = None if cell_engine else \
+            _queue_from_saved(arrays, ref.s, ev_t if old_heap else None, path)
         self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
         if self.s["hot"].dtype != float:
             raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
@@ -1110,6 +1153,13 @@ class Simulation:
                 raise CheckpointError(f"checkpoint {path}: array {k!r} is {a.dtype}{a.shape}, "
                                       f"this version needs {b.dtype}{b.shape}")
         L.relayout(self.s)  # the hot and warm fields into their rows
+        e = self.s
+        if e["bh"].shape[0] > 0 and queue_t is None and not cell_engine:
+            # the kernels follow the queue's links and slots unchecked
+            fault = BQ.bq_fault(e["qt"], e["qnx"], e["qpv"], e["wh"], e["bh"], e["qs"], e["qf"])
+            if fault:
+                raise CheckpointError(f"checkpoint {path}: bucket queue inconsistent "
+                                      f"({BQ.FAULTS[fault]})")
         try:
             self.blocks = [b.copy() for b in np.asarray(arrays["blocks"], dtype=float)
                            .reshape(-1, L.N_ACC)]
