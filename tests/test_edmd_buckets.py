@@ -113,7 +113,9 @@ def buckets_from(monkeypatch):
                                 dict(e_t=0.5, phi=0.45)])
 def test_bucket_queue_gives_the_heap_trajectory(buckets_from, kw):
     # the queue only orders the events: with the earliest always handed out the trajectory is
-    # the heap's bit for bit (events of equal times could differ in order; none here)
+    # the heap's bit for bit until two events share a time, where the queues may pick another
+    # of them (test_queues_differ_only_at_events_of_equal_times); these runs meet no tie that
+    # changes their course, which the comparison below checks
     runs = []
     for threshold in (10 ** 9, 0):
         buckets_from(threshold)

@@ -19,9 +19,11 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from hybridshear.edmd import buckets as BQ
 from hybridshear.edmd import kernel as K
 from hybridshear.edmd import layout as L
 from hybridshear.edmd import neighbours as NB
+from hybridshear.edmd.buckets import bq_update
 from hybridshear.edmd.calendar import heap_build, heap_update
 from hybridshear.edmd.simulation import STATE, Simulation
 from hybridshear.scene import Scene
@@ -102,6 +104,16 @@ def _heap_churn(m, heap, hkey, hpos, key, scale, seed):
         heap_update(heap, hkey, hpos, i, key[i])
 
 
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _bucket_churn(m, qt, qnx, qpv, wh, bh, qs, qf, key, scale, seed):
+    """:func:`_heap_churn` on the bucket queue."""
+    np.random.seed(seed)
+    for _ in range(m):
+        i = wh[0]
+        key[i] += np.random.exponential(scale)
+        bq_update(i, key[i], qt, qnx, qpv, wh, bh, qs, qf)
+
+
 @intrinsic
 def _cycles(typingctx):
     """The processor's time-stamp counter (``llvm.readcyclecounter``)."""
@@ -114,15 +126,16 @@ def _cycles(typingctx):
 
 
 #: phases of an event timed by :func:`_timed_loop`
-PHASES = ("queue: pop and checks", "prediction", "queue: heap update", "collision (incl. advance)",
+PHASES = ("queue: pop and checks", "prediction", "queue: update", "collision (incl. advance)",
           "rebuild (advance, fold, relist)", "prefetch")
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, inline="always")
 def _timed_reschedule(i, t, start, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk,
                       pbuf, E, bucketed, cyc):
-    """Predict ``i``'s next event and update its heap slot, the two timed from ``start`` into
-    the prediction and heap phases of ``cyc``; returns the counter after both."""
+    """Predict ``i``'s next event and update its place in the queue, the two timed from
+    ``start`` into the prediction and queue-update phases of ``cyc``; returns the counter after
+    both."""
     key = K.predict(i, t, hot, ctr, nbr, nn, ev_kind, ev_j, ev_jc, count, fp, clk, pbuf)
     b = _cycles()
     cyc[1] += b - start
@@ -291,8 +304,9 @@ def _cpu(fn, *args) -> tuple[float, object]:
 
 
 def profile(scene: Scene, warm: float, collisions: int) -> dict:
-    """Where a collision's time goes: full predictions, list rebuilds and heap updates timed
-    alone on copies of a warmed-up state (compiled as the event loop is, without reference
+    """Where a collision's time goes: full predictions, list rebuilds and updates of the event
+    queue the run uses (the heap, or the bucket queue from ``BUCKET_MIN_N`` on) timed alone on
+    copies of a warmed-up state (compiled as the event loop is, without reference
     counting), weighted by the event counts of a timed stretch; the rest (collision dynamics,
     accounting, loop) is the difference."""
     sim = Simulation(scene)
@@ -326,27 +340,36 @@ def profile(scene: Scene, warm: float, collisions: int) -> dict:
     t_reb, _ = _cpu(_rebuild_every, kp, kc, kt, kq, order, scratch, lbuf)
     t_reb /= n
     key = sim.event_times()
-    heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
     finite = key[np.isfinite(key)]
     scale = float(np.mean(finite - finite.min())) * 2.0 if finite.size else 1.0
     key[~np.isfinite(key)] = finite.max() if finite.size else 0.0
-    heap_build(heap, hkey, hpos, key)
-    _heap_churn(10, heap, hkey, hpos, key, scale, 1)
     m = 20 * collisions
-    t_heap, _ = _cpu(_heap_churn, m, heap, hkey, hpos, key, scale, 2)
-    t_heap /= m
+    bucketed = sim.s["bh"].shape[0] > 0
+    if bucketed:  # the queue the run uses
+        q = BQ.bq_arrays(n)
+        qa = (q["qt"], q["qnx"], q["qpv"], q["wh"], q["bh"], q["qs"], q["qf"])
+        BQ.bq_build(float(key.min()), key.copy(), np.arange(n), *qa)
+        _bucket_churn(10, *qa, key, scale, 1)
+        t_queue, _ = _cpu(_bucket_churn, m, *qa, key, scale, 2)
+    else:
+        heap, hpos, hkey = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
+        heap_build(heap, hkey, hpos, key)
+        _heap_churn(10, heap, hkey, hpos, key, scale, 1)
+        t_queue, _ = _cpu(_heap_churn, m, heap, hkey, hpos, key, scale, 2)
+    t_queue /= m
+    queue = "bucket queue" if bucketed else "heap"
     total = c_all / ncoll
     # full predictions: both partners, invalid events, and after every rebuild
     n_reb = per["rebuilds"] + per["horizon"]
     n_pred = 2.0 + per["invalid"] + n_reb
-    n_heap = 2.0 + per["invalid"] + n_reb
+    n_update = 2.0 + per["invalid"] + n_reb
     parts = {"prediction (neighbour list)": n_pred * t_pred, "list rebuild": n_reb * t_reb,
-             "heap": n_heap * t_heap}
+             f"queue update ({queue}, churned alone)": n_update * t_queue}
     parts["rest (collide, advance, loop)"] = total - sum(parts.values())
     return {"n": n, "ns_per_collision": 1e9 * total,
             "parts_ns": {k: 1e9 * v for k, v in parts.items()},
             "unit_ns": {"predict": 1e9 * t_pred, "rebuild": 1e9 * t_reb,
-                        "heap_update": 1e9 * t_heap}, "per_collision": per}
+                        "queue_update": 1e9 * t_queue}, "queue": queue, "per_collision": per}
 
 
 def _print_profile(label: str, pr: dict) -> None:

@@ -143,11 +143,10 @@ def _queue_from_saved(arrays: dict, fresh: dict, ev_t: np.ndarray | None,
             raise CheckpointError(f"checkpoint {path}: array 'bh' unreadable ({exc})") from None
         if saved_bucketed == bucketed and (not bucketed or bh_shape == fresh["bh"].shape):
             return None
-    else:
+    elif not bucketed:
         for k in QUEUE:
             arrays[k] = fresh[k].copy()
-        if not bucketed:
-            return None
+        return None
     if ev_t is None:
         ev_t = _saved_event_times(arrays, n, path)
     if ev_t.shape != (n,):
