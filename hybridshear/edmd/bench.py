@@ -257,8 +257,7 @@ def run_timed(sim: Simulation, events: int, cyc: np.ndarray) -> None:
             return
         cnt[L.C_REBASE] += 1
         p, c, e, _, q = sim.kstate
-        K._rebase(p, c, e, q)
-        K.resort(p, c, e, q)
+        K.rebase(p, c, e, q)
 
 
 def timed_profile(scene: Scene, warm: float, events: int) -> dict:

@@ -6,7 +6,8 @@ State is held in named containers of arrays (:mod:`hybridshear.edmd.layout`: ``P
 * ``pos, vel, omg`` (N, 3): position at the particle's own time ``tp`` (delayed states), lab-frame
   velocity, angular velocity.
 * one scheduled event per particle (Smallenburg, Eur. Phys. J. E 45, 22 (2022)): its time (held
-  only as the particle's heap key, ``hkey[hpos[i]]``), ``ev_kind, ev_j`` (partner), ``ev_jc`` (the
+  only in the event queue: the particle's heap key ``hkey[hpos[i]]``, or ``qt[i]`` of the bucket
+  queue from ``BUCKET_MIN_N`` particles on), ``ev_kind, ev_j`` (partner), ``ev_jc`` (the
   partner's collision counter when predicted; a mismatch at pop time means the event is
   stale).  The event is the earliest of the collisions with the
   particles of its neighbour list, its exit from its shell and the expiry ``tb + H`` of its list under shear
@@ -40,7 +41,7 @@ from numba import njit
 from hybridshear.collide import GUARD_TC, GUARD_VELOCITY, apply_collision, velocity_restitution
 from hybridshear.edmd import lees_edwards as LE
 from hybridshear.edmd import neighbours as NB
-from hybridshear.edmd.buckets import bq_build, bq_step, bq_update
+from hybridshear.edmd.buckets import Q_WS, bq_build, bq_step, bq_update
 from hybridshear.edmd.calendar import ARITY, heap_build_order, heap_update
 from hybridshear.edmd.layout import (
     A_DE, A_GUARD, A_K, A_NCOLL, A_PC, A_Q6P, A_W, A_WW, A_Y6, C_BAD, C_CELL, C_COLL,
@@ -540,7 +541,9 @@ def _collide(i, j, t, pos, vel, omg, tp, tacc, nonaff, tlast, rapid, count, acc,
 @njit(cache=True, error_model="numpy")
 def _rebase(P, C, E, Q):
     """Shift all times so that now is 0, fold δ back into [0, L_x) (separations are taken to
-    the nearest image) and put the centres in the cells of the new epoch."""
+    the nearest image) and put the centres in the cells of the new epoch.  Leaves a bucket
+    queue's times shifted but not its buckets' edges: only :func:`rebase`, which rebuilds it
+    right after, calls this."""
     pos, tp, tb, tacc, tlast = P.pos, P.tp, P.tb, P.tacc, P.tlast
     hkey, qt = E.hkey, E.qt
     fp, ip, clk = Q.fp, Q.ip, Q.clk
@@ -551,7 +554,7 @@ def _rebase(P, C, E, Q):
         tb[i] -= t0
         tacc[i] -= t0
         tlast[i] -= t0
-    # (the heap's keys are the events' times; a bucket queue is refilled by :func:`resort`)
+    # (the heap's keys are the events' times; a bucket queue is rebuilt by :func:`rebase`)
     for s in range(hkey.shape[0]):
         hkey[s] -= t0
     for i in range(qt.shape[0]):
@@ -565,9 +568,18 @@ def _rebase(P, C, E, Q):
 
 
 @njit(cache=True, error_model="numpy")
+def rebase(P, C, E, Q):
+    """Rebase the clock (:func:`_rebase`) and re-sort the particles (:func:`resort`), which
+    rebuilds a bucket queue from the shifted times: the two always go together."""
+    _rebase(P, C, E, Q)
+    resort(P, C, E, Q)
+
+
+@njit(cache=True, error_model="numpy")
 def predict_all(t, P, C, E, Q):
-    """Predict every particle's event from time t and rebuild the heap (its shape as if the
-    particles were in their original order, so that ties pop in the same order)."""
+    """Predict every particle's event from time t and rebuild the event queue, the heap or the
+    bucket queue (:func:`build_queue`: as if the particles were in their original order, so
+    that ties pop in the same order)."""
     pos, vel, tp, tb, count = P.pos, P.vel, P.tp, P.tb, P.count
     ev_kind, ev_j, ev_jc = E.ev_kind, E.ev_j, E.ev_jc
     fp, clk = Q.fp, Q.clk
@@ -641,9 +653,9 @@ def resort(P, C, E, Q):
     N).
 
     A pure relabelling: the heap keeps its shape and every cell list and neighbour list its
-    order, so the events and their order are unchanged; ``P.label`` keeps each particle's
-    original number.  A bucket queue is refilled (:func:`build_queue`, from now: after a
-    rebase the buckets' edges moved).
+    order, so with the heap the events and their order are unchanged; ``P.label`` keeps each
+    particle's original number.  A bucket queue is rebuilt (:func:`build_queue`, from now):
+    the same events, but events of exactly equal times may then pop in another order.
     """
     n = P.pos.shape[0]
     head, nxt = C.head, C.nxt
@@ -752,9 +764,10 @@ def _prefetch_ahead(heap, hkey, hot, omg, tacc, nonaff, tlast, rapid, count, ctr
     its prefetch cursor, :func:`~hybridshear.edmd.buckets.bq_step`.)"""
     if bucketed:
         bq_step(qnx, qs)
-        m = wh[1]
+        ws = qs[Q_WS]
+        m = wh[1] if ws > 1 else wh[0]  # (slot 1 of a window of one is stale)
         km = qt[m]
-        for q in range(2, min(ARITY + 1, qs[1])):
+        for q in range(2, min(ARITY + 1, ws)):
             kq = qt[wh[q]]
             if kq < km:
                 km = kq
@@ -915,8 +928,7 @@ def run_events(max_coll, t_stop_abs, max_events, P, C, E, T, Q):
             predict_all(t, P, C, E, Q)
         if t > fp[REBASE]:
             cnt[C_REBASE] += 1
-            _rebase(P, C, E, Q)
-            resort(P, C, E, Q)
+            rebase(P, C, E, Q)
     return cnt[C_STATUS]
 
 

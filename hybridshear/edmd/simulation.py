@@ -163,7 +163,7 @@ class MemoryRefused(SceneError):
 
 #: bytes per particle of the state arrays (STATE): the hot row (position, velocity, own time,
 #: list build time: 8 float64), the warm row (nonaff, tlast, tacc, count, rapid, ev_j, ev_jc,
-#: ev_kind, nn: 58 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), the centre row (ctr
+#: ev_kind, nn, wh: 64 bytes in 64, :data:`~hybridshear.edmd.layout.WARM`), the centre row (ctr
 #: n×3 float32, nxt int32), omg (n×3 float64), hkey (8 bytes), img (n×3 int32), label, heap,
 #: hpos (int32), the neighbour list (LIST_ROOM int32); the bucket queue's rows (16 bytes) in place
 #: of hkey, heap and hpos (and its bucket heads, 4 bytes a bucket, not counted here)
