@@ -148,28 +148,6 @@ def test_bucket_queue_checkpoint_resumes_bit_identically(buckets_from, tmp_path)
     assert doc["diagnostics"]["time"] == ref["diagnostics"]["time"]
 
 
-def test_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
-    # a checkpoint of a version before the bucket queue (heap arrays, no queue rows) of a size
-    # that now uses it: its events are filed into buckets, the run continues as it would have
-    # with the heap
-    scene = _scene(n_particles=256)
-    sim = Simulation(scene)
-    sim.advance_collisions(2000)
-    ck = tmp_path / "old.ck"
-    sim.save(ck)
-    from hybridshear.io.checkpoint import load_checkpoint, save_checkpoint
-    header, arrays = load_checkpoint(ck, "edmd")[:2]
-    arrays = {k: v for k, v in arrays.items() if k not in S.QUEUE}
-    save_checkpoint(ck, "edmd", header, arrays)
-    sim.advance_collisions(5000)
-    buckets_from(0)
-    res = Simulation.from_checkpoint(ck)
-    assert res.s["bh"].shape[0] > 0 and res.s["heap"].shape[0] == 0
-    res.advance_collisions(5000)
-    for a, b in zip(_final_state(sim), _final_state(res)):
-        assert np.array_equal(a, b)
-
-
 def _next_event(sim):
     """(original number, time) of the next event of either queue."""
     s = sim.s
@@ -330,15 +308,22 @@ def test_a_heap_that_is_no_permutation_is_refused(buckets_from, tmp_path):
         Simulation.from_checkpoint(ck)
 
 
+def _assert_same(sim, res):
+    for a, b in zip(_final_state(sim), _final_state(res)):
+        assert np.array_equal(a, b)
+
+
 def _resumed_like_uninterrupted(buckets_from, tmp_path, save_from, load_from,
-                                setup=lambda: None):
-    """Save a run of queue threshold ``save_from``, load it at ``load_from`` (after
-    ``setup``), go on in both: both simulations."""
+                                change=lambda a: None, setup=lambda: None):
+    """Save a run of queue threshold ``save_from``, edit the checkpoint's arrays by
+    ``change``, load it at ``load_from`` (after ``setup``), go on in both: both
+    simulations."""
     buckets_from(save_from)
     sim = Simulation(_scene(n_particles=256))
     sim.advance_collisions(2000)
     ck = tmp_path / "q.ck"
     sim.save(ck)
+    _rewrite(ck, ck, change)
     sim.advance_collisions(5000)
     buckets_from(load_from)
     setup()
@@ -353,8 +338,7 @@ def test_a_checkpoint_of_the_other_queue_is_rebuilt(buckets_from, tmp_path, save
     sim, res = _resumed_like_uninterrupted(buckets_from, tmp_path, save_from, load_from)
     assert (sim.s["bh"].shape[0] > 0) == (save_from == 0)
     assert (res.s["bh"].shape[0] > 0) == (load_from == 0)
-    for a, b in zip(_final_state(sim), _final_state(res)):
-        assert np.array_equal(a, b)
+    _assert_same(sim, res)
 
 
 def test_a_bucket_queue_of_other_bucket_count_is_rebuilt(buckets_from, monkeypatch, tmp_path):
@@ -367,28 +351,31 @@ def test_a_bucket_queue_of_other_bucket_count_is_rebuilt(buckets_from, monkeypat
     assert res.s["bh"].shape[0] == 2 * saved_count + 1
     e = res.s
     assert B.bq_check(e["qt"], e["qnx"], e["qpv"], e["wh"], e["bh"], e["qs"], e["qf"])
-    for a, b in zip(_final_state(sim), _final_state(res)):
-        assert np.array_equal(a, b)
+    _assert_same(sim, res)
+
+
+def test_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
+    # a checkpoint of a version before the bucket queue (heap arrays, no queue rows) of a size
+    # that now uses it: its events are filed into buckets, the run continues as it would have
+    # with the heap
+    def before_buckets(a):
+        for k in S.QUEUE:
+            del a[k]
+    sim, res = _resumed_like_uninterrupted(buckets_from, tmp_path, 10 ** 9, 0,
+                                           change=before_buckets)
+    assert res.s["bh"].shape[0] > 0 and res.s["heap"].shape[0] == 0
+    _assert_same(sim, res)
 
 
 def test_binary_heap_checkpoint_resumes_into_the_bucket_queue(buckets_from, tmp_path):
-    # a checkpoint of the binary heap (event times ``ev_t``, no heap keys, no queue rows)
-    buckets_from(10 ** 9)
-    sim = Simulation(_scene(n_particles=256))
-    sim.advance_collisions(2000)
-    ck = tmp_path / "binary.ck"
-    sim.save(ck)
-    times = sim.event_times().copy()
-
+    # a checkpoint of the binary heap: event times ``ev_t`` by particle, no heap keys, no
+    # queue rows
     def binary(a):
+        ev_t = np.full(a["heap"].shape[0], np.inf)
+        ev_t[a["heap"]] = a["hkey"]
         for k in S.QUEUE + ("hkey",):
             del a[k]
-        a["ev_t"] = times
-    _rewrite(ck, ck, binary)
-    sim.advance_collisions(5000)
-    buckets_from(0)
-    res = Simulation.from_checkpoint(ck)
+        a["ev_t"] = ev_t
+    sim, res = _resumed_like_uninterrupted(buckets_from, tmp_path, 10 ** 9, 0, change=binary)
     assert res.s["bh"].shape[0] > 0 and res.s["heap"].shape[0] == 0
-    res.advance_collisions(5000)
-    for a, b in zip(_final_state(sim), _final_state(res)):
-        assert np.array_equal(a, b)
+    _assert_same(sim, res)
