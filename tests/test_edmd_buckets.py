@@ -308,6 +308,16 @@ def test_a_heap_that_is_no_permutation_is_refused(buckets_from, tmp_path):
         Simulation.from_checkpoint(ck)
 
 
+def test_a_hot_array_of_another_type_is_refused_by_its_type(tmp_path):
+    sim = Simulation(_scene(n_particles=256))
+    sim.advance_collisions(200)
+    ck = tmp_path / "f32.ck"
+    sim.save(ck)
+    _rewrite(ck, ck, lambda a: a.update(hot=a["hot"].astype(np.float32)))
+    with pytest.raises(CheckpointError, match="array 'hot' is float32"):
+        Simulation.from_checkpoint(ck)
+
+
 def _assert_same(sim, res):
     for a, b in zip(_final_state(sim), _final_state(res)):
         assert np.array_equal(a, b)

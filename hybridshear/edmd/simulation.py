@@ -1137,7 +1137,8 @@ class Simulation:
             _queue_from_saved(arrays, ref.s, ev_t if old_heap else None, path)
         self.s = {k: np.ascontiguousarray(arrays[k]) for k in STATE}
         if self.s["hot"].dtype != float:
-            raise CheckpointError(f"checkpoint {path}: state does not match n_particles")
+            raise CheckpointError(f"checkpoint {path}: array 'hot' is {self.s['hot'].dtype}, "
+                                  "this version needs float64")
         if not np.array_equal(self.box, ref.box):
             raise CheckpointError(f"checkpoint {path}: box {self.box.tolist()} does not match the "
                                   f"scene (edge {float(ref.box[0])!r})")
